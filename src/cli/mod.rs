@@ -1,0 +1,76 @@
+//! The `feeddiag` command line: a thin layer of clap commands over the library.
+//!
+//! Each subcommand lives in its own module with an `Args` struct and a `run` function.
+//! Exit codes: 0 the job completed (a fault found is a result), 2 bad usage or bad input,
+//! 3 internal failure.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+
+/// Condition monitoring and diagnostics of ball-screw feed systems.
+#[derive(Debug, Parser)]
+#[command(name = "feeddiag", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print the version of the engine and of its file formats.
+    Version,
+}
+
+/// An error that is the engine's fault, not the input's: exit status 3.
+#[derive(Debug, thiserror::Error)]
+#[error("internal error: {0}")]
+pub struct Internal(pub String);
+
+/// Parse the command line, run it, and map the outcome to an exit code.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let outcome = std::panic::catch_unwind(|| run(cli));
+    match outcome {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            if is_broken_pipe(&e) {
+                return ExitCode::SUCCESS;
+            }
+            eprintln!("error: {e:#}");
+            if e.chain().any(|c| c.is::<Internal>()) {
+                ExitCode::from(3)
+            } else {
+                ExitCode::from(2)
+            }
+        }
+        Err(_) => {
+            eprintln!("error: internal failure (panic); please report it with the command line");
+            ExitCode::from(3)
+        }
+    }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Version => {
+            println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,20 @@
+//! # feeddiag
+//!
+//! Condition monitoring and diagnostics of ball-screw feed systems.
+//!
+//! The physics is the 3-DOF model of Liu et al. (2023), *Dynamic analysis and modeling of
+//! ball screw feed system with a localized defect on the support bearing*, J. Braz. Soc.
+//! Mech. Sci. Eng. 45:367 — equation numbers in doc comments refer to that paper, and
+//! "MODEL.md item N" to the project's reading of it where it is ambiguous.
+//!
+//! Data flows as: machine + defect + operating point → problem → solver → trajectory →
+//! [`record::Record`] → features → signature library / diagnosis. Recorded files enter the
+//! same path through [`io`].
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod atomic;
+pub mod cli;
+pub mod io;
+pub mod record;
