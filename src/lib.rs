@@ -17,4 +17,5 @@
 pub mod atomic;
 pub mod cli;
 pub mod io;
+pub mod machine;
 pub mod record;

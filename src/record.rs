@@ -199,7 +199,10 @@ mod tests {
         assert!(matches!(r.validate(), Err(RecordError::Empty { .. })));
         r.samples.push(0.0);
         r.meta.sample_rate_hz = 0.0;
-        assert!(matches!(r.validate(), Err(RecordError::BadSampleRate { .. })));
+        assert!(matches!(
+            r.validate(),
+            Err(RecordError::BadSampleRate { .. })
+        ));
         r.meta.sample_rate_hz = 1.0;
         assert!(r.validate().is_ok());
     }

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod input;
 
 /// Condition monitoring and diagnostics of ball-screw feed systems.
 #[derive(Debug, Parser)]

@@ -1,0 +1,36 @@
+//! Flags shared by every command that reads a recorded file.
+
+use std::path::PathBuf;
+
+use crate::io::ReadOptions;
+
+/// Which file to read and how.
+#[derive(Debug, Clone, clap::Args)]
+pub struct InputArgs {
+    /// The recording (.mat, .wav, .csv, .mcap).
+    pub file: PathBuf,
+    /// Channel: `DE`, `FE`, `BA` (CWRU), a CSV column header, an MCAP field.
+    #[arg(long)]
+    pub channel: Option<String>,
+    /// Sample rate, Hz, for files that do not carry one.
+    #[arg(long = "fs")]
+    pub fs_hz: Option<f64>,
+    /// MCAP topic to read.
+    #[arg(long)]
+    pub topic: Option<String>,
+    /// Name of the sample field inside an MCAP message.
+    #[arg(long)]
+    pub field: Option<String>,
+}
+
+impl InputArgs {
+    /// The library's read options for these flags.
+    pub fn read_options(&self) -> ReadOptions {
+        ReadOptions {
+            channel: self.channel.clone(),
+            sample_rate_hz: self.fs_hz,
+            topic: self.topic.clone(),
+            field: self.field.clone(),
+        }
+    }
+}

@@ -1,0 +1,4 @@
+//! The machine: geometry, materials, masses and damping of the feed system, and the
+//! quantities derived from them.
+
+pub mod geometry;
