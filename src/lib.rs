@@ -16,6 +16,9 @@
 
 pub mod atomic;
 pub mod cli;
+pub mod defect;
 pub mod io;
 pub mod machine;
+pub mod model;
+pub mod numeric;
 pub mod record;
