@@ -22,3 +22,4 @@ pub mod machine;
 pub mod model;
 pub mod numeric;
 pub mod record;
+pub mod solve;
