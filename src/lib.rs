@@ -20,6 +20,8 @@ pub mod defect;
 pub mod io;
 pub mod machine;
 pub mod model;
+pub mod noise;
 pub mod numeric;
 pub mod record;
+pub mod simulate;
 pub mod solve;

@@ -8,7 +8,10 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod common;
 pub mod input;
+mod machine;
+mod simulate;
 
 /// Condition monitoring and diagnostics of ball-screw feed systems.
 #[derive(Debug, Parser)]
@@ -19,8 +22,14 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per process
 enum Command {
-    /// Print the version of the engine and of its file formats.
+    /// Derived constants of a machine: Hertz constants, preload, natural frequencies,
+    /// defect frequencies.
+    Machine(machine::Args),
+    /// Simulate one time response of the feed-system model.
+    Simulate(simulate::Args),
+    /// Print the version of the engine.
     Version,
 }
 
@@ -69,6 +78,8 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Machine(a) => machine::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
         Command::Version => {
             println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
             Ok(())

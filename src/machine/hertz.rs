@@ -71,7 +71,7 @@ fn curvature_difference_of(kappa: f64) -> f64 {
 /// [`HertzError`] when the curvatures do not describe a point contact.
 pub fn point_contact(c: &Curvatures, e_prime: f64) -> Result<PointContact, HertzError> {
     let sum = c.body1[0] + c.body1[1] + c.body2[0] + c.body2[1];
-    if !(sum > 0.0) {
+    if sum.is_nan() || sum <= 0.0 {
         return Err(HertzError::NonPositiveCurvatureSum { sum });
     }
     let f = ((c.body1[0] - c.body1[1]) + (c.body2[0] - c.body2[1])).abs() / sum;

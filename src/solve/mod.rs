@@ -40,6 +40,8 @@ pub enum Method {
     Rk4 {
         /// Step, s.
         step_s: f64,
+        /// Split steps at the system's breakpoints. Off for the paper's plain RK4.
+        breakpoints: bool,
     },
     /// Dormand–Prince 5(4) with error control.
     Dopri5 {
@@ -205,7 +207,7 @@ where
             expected: "a finite rate > 0",
         });
     }
-    if !(sampling.start_s >= t0) {
+    if sampling.start_s.is_nan() || sampling.start_s < t0 {
         return Err(SolveError::BadOption {
             what: "first sample time (s)",
             value: sampling.start_s,
@@ -213,7 +215,10 @@ where
         });
     }
     match opts.method {
-        Method::Rk4 { step_s } => {
+        Method::Rk4 {
+            step_s,
+            breakpoints,
+        } => {
             if !(step_s.is_finite() && step_s > 0.0) {
                 return Err(SolveError::BadOption {
                     what: "RK4 step (s)",
@@ -221,7 +226,16 @@ where
                     expected: "a finite step > 0",
                 });
             }
-            rk4::integrate(sys, t0, y0, sampling, step_s, opts.max_steps, sink)
+            rk4::integrate(
+                sys,
+                t0,
+                y0,
+                sampling,
+                step_s,
+                breakpoints,
+                opts.max_steps,
+                sink,
+            )
         }
         Method::Dopri5 { rtol, breakpoints } => {
             if !(rtol.is_finite() && rtol > 1e-15 && rtol < 1.0) {

@@ -83,7 +83,20 @@ fn rk4_is_fourth_order() {
     let rate = 30.0; // samples do not coincide with the steps below
     let errs: Vec<f64> = [0.02, 0.01, 0.005]
         .iter()
-        .map(|&h| max_err(&run_osc(Method::Rk4 { step_s: h }, rate, 61).0, rate))
+        .map(|&h| {
+            max_err(
+                &run_osc(
+                    Method::Rk4 {
+                        step_s: h,
+                        breakpoints: false,
+                    },
+                    rate,
+                    61,
+                )
+                .0,
+                rate,
+            )
+        })
         .collect();
     for w in errs.windows(2) {
         let order = (w[0] / w[1]).log2();
@@ -197,7 +210,13 @@ fn rejects_bad_options() {
         0.0,
         [1.0, 0.0],
         &s,
-        &SolverOptions::new(Method::Rk4 { step_s: -1.0 }, [1e-9; 2]),
+        &SolverOptions::new(
+            Method::Rk4 {
+                step_s: -1.0,
+                breakpoints: false,
+            },
+            [1e-9; 2],
+        ),
         |_, _, _| {},
     );
     assert!(matches!(r, Err(SolveError::BadOption { .. })));
@@ -217,7 +236,13 @@ fn unstable_rk4_is_reported() {
         0.0,
         [1.0, 0.0],
         &s,
-        &SolverOptions::new(Method::Rk4 { step_s: 0.01 }, [1e-9; 2]),
+        &SolverOptions::new(
+            Method::Rk4 {
+                step_s: 0.01,
+                breakpoints: false,
+            },
+            [1e-9; 2],
+        ),
         |_, _, _| {},
     );
     assert!(matches!(r, Err(SolveError::NonFinite { .. })), "{r:?}");

@@ -1,0 +1,260 @@
+//! `feeddiag simulate`: one time response of the model, written to CSV, with a JSON
+//! summary.
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use super::common::{print_json, ProblemArgs, SolverArgs};
+use crate::atomic::write_atomic;
+use crate::defect::Defect;
+use crate::model::OperatingPoint;
+use crate::simulate::{simulate, Quantity, SimulationSpec, Trajectory};
+use crate::solve::SolverStats;
+
+/// Arguments of `feeddiag simulate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    problem: ProblemArgs,
+    #[command(flatten)]
+    solver: SolverArgs,
+    /// Output file (.csv): t, x of Eq 33 and q1, q2, q3.
+    #[arg(short, long, value_name = "FILE")]
+    output_file: Option<PathBuf>,
+    /// Add the nut's velocity and acceleration columns to the CSV.
+    #[arg(long)]
+    kinematics: bool,
+    /// Add white Gaussian measurement noise at this signal-to-noise ratio, dB, to the
+    /// output quantity (CSV column and features).
+    #[arg(long, value_name = "DB", allow_negative_numbers = true)]
+    noise_snr: Option<f64>,
+    /// Seed of the measurement noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print the summary as one JSON document.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Time features of a signal over the output window. Eq 31 (RMS about the mean) and
+/// Eq 32 (PtP).
+#[derive(Debug, Serialize)]
+struct TimeSummary {
+    mean: f64,
+    rms: f64,
+    ptp: f64,
+    peak: f64,
+    crest_factor: f64,
+    kurtosis: f64,
+}
+
+fn time_summary(x: &[f64]) -> TimeSummary {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let (mut m2, mut m4) = (0.0, 0.0);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &v in x {
+        let d = v - mean;
+        m2 += d * d;
+        m4 += d * d * d * d;
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    m2 /= n;
+    m4 /= n;
+    let rms = m2.sqrt();
+    let peak = (hi - mean).abs().max((lo - mean).abs());
+    TimeSummary {
+        mean,
+        rms,
+        ptp: (hi - lo).abs(),
+        peak,
+        crest_factor: if rms > 0.0 { peak / rms } else { 0.0 },
+        kurtosis: if m2 > 0.0 { m4 / (m2 * m2) } else { 0.0 },
+    }
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    machine: &'a str,
+    operating: &'a OperatingPoint,
+    defects: &'a [Defect],
+    worktable_mounted: bool,
+    nut_start_m: f64,
+    simulation: &'a SimulationSpec,
+    output_quantity: Quantity,
+    noise_snr_db: Option<f64>,
+    seed: u64,
+    samples: usize,
+    bpfo_hz: f64,
+    rms_m: f64,
+    ptp_m: f64,
+    mean_m: f64,
+    peak_m: f64,
+    crest_factor: f64,
+    kurtosis: f64,
+    output_features: TimeSummary,
+    rhs_evaluations: u64,
+    solver: SolverStats,
+    final_time_s: f64,
+    output_file: Option<String>,
+}
+
+/// Run `feeddiag simulate`.
+///
+/// # Errors
+/// Bad flags, an invalid problem, a solver failure, or an unwritable output.
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    let problem = a.problem.problem()?;
+    let mut spec = a.solver.spec()?;
+    let quantity = a.solver.quantity()?;
+    if a.kinematics {
+        spec.acceleration = true;
+    }
+    if let Some(snr) = a.noise_snr {
+        if !snr.is_finite() || !(-40.0..=200.0).contains(&snr) {
+            anyhow::bail!("--noise-snr {snr}: expected a ratio in [-40, 200] dB");
+        }
+    }
+    let traj = simulate(&problem, &spec)?;
+    let mut out_signal = traj
+        .signal(quantity)
+        .map(<[f64]>::to_vec)
+        .ok_or_else(|| super::Internal("acceleration was not computed".into()))?;
+    if let Some(snr) = a.noise_snr {
+        crate::noise::add_noise(&mut out_signal, snr, a.seed);
+    }
+    if let Some(path) = &a.output_file {
+        write_csv(
+            path,
+            &traj,
+            a.kinematics,
+            quantity,
+            &out_signal,
+            a.noise_snr.is_some(),
+        )?;
+    }
+    let x = time_summary(traj.x());
+    let out = time_summary(&out_signal);
+    let bpfo = problem
+        .machine
+        .bearing_geometry()
+        .fault_frequencies(problem.operating.motor_speed_rad_s / (2.0 * std::f64::consts::PI))
+        .bpfo_hz;
+    let s = Summary {
+        machine: &problem.machine.name,
+        operating: &problem.operating,
+        defects: &problem.defects,
+        worktable_mounted: problem.machine.nut.worktable_mounted,
+        nut_start_m: problem.machine.screw.nut_start_m,
+        simulation: &spec,
+        output_quantity: quantity,
+        noise_snr_db: a.noise_snr,
+        seed: a.seed,
+        samples: traj.x().len(),
+        bpfo_hz: bpfo,
+        rms_m: x.rms,
+        ptp_m: x.ptp,
+        mean_m: x.mean,
+        peak_m: x.peak,
+        crest_factor: x.crest_factor,
+        kurtosis: x.kurtosis,
+        output_features: out,
+        rhs_evaluations: traj.stats.rhs_evaluations,
+        solver: traj.stats,
+        final_time_s: traj.final_time_s,
+        output_file: a.output_file.as_ref().map(|p| p.display().to_string()),
+    };
+    if a.json {
+        return print_json(&s);
+    }
+    println!(
+        "x over {} samples: RMS {:.6e} m, PtP {:.6e} m, crest factor {:.4}, kurtosis {:.4}",
+        s.samples, s.rms_m, s.ptp_m, s.crest_factor, s.kurtosis
+    );
+    println!(
+        "solver: {} steps, {} rejected, {} right-hand sides, {} breakpoint restarts",
+        s.solver.steps,
+        s.solver.rejected_steps,
+        s.solver.rhs_evaluations,
+        s.solver.breakpoint_restarts
+    );
+    Ok(())
+}
+
+fn write_csv(
+    path: &std::path::Path,
+    traj: &Trajectory,
+    kinematics: bool,
+    quantity: Quantity,
+    out_signal: &[f64],
+    noisy: bool,
+) -> anyhow::Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext != "csv" {
+        anyhow::bail!(
+            "output '{}': unsupported extension '.{ext}' for simulate (expected .csv)",
+            path.display()
+        );
+    }
+    write_atomic(path, |w| {
+        write!(w, "t_s,x_m,q1_m,q2_m,q3_m")?;
+        if kinematics {
+            write!(w, ",v3_m_s,a3_m_s2")?;
+        }
+        let extra = noisy || quantity != Quantity::Displacement;
+        if extra {
+            write!(w, ",{}", output_column(quantity, noisy))?;
+        }
+        writeln!(w)?;
+        let [q1, q2, q3] = &traj.positions;
+        for k in 0..q3.len() {
+            let t = traj.start_s + k as f64 / traj.sample_rate_hz;
+            write!(w, "{t},{},{},{},{}", q3[k], q1[k], q2[k], q3[k])?;
+            if kinematics {
+                let a = traj.nut_acceleration.as_ref().map_or(f64::NAN, |a| a[k]);
+                write!(w, ",{},{a}", traj.velocities[2][k])?;
+            }
+            if extra {
+                write!(w, ",{}", out_signal[k])?;
+            }
+            writeln!(w)?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+fn output_column(q: Quantity, noisy: bool) -> String {
+    let base = match q {
+        Quantity::Displacement => "x_m",
+        Quantity::Velocity => "v_m_s",
+        Quantity::Acceleration => "a_m_s2",
+    };
+    if noisy {
+        format!("{base}_noisy")
+    } else {
+        format!("{base}_out")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sine_time_summary() {
+        let x: Vec<f64> = (0..10_000)
+            .map(|k| (2.0 * std::f64::consts::PI * k as f64 / 100.0).sin())
+            .collect();
+        let s = time_summary(&x);
+        assert!((s.rms - 0.5f64.sqrt()).abs() < 1e-9);
+        assert!((s.kurtosis - 1.5).abs() < 1e-9);
+        assert!((s.crest_factor - 2f64.sqrt()).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,367 @@
+//! The 3-DOF feed system of Eq 29 in feed-removed coordinates (MODEL.md item 2), as an
+//! [`OdeSystem`] of six states y = [q1, q2, q3, q̇1, q̇2, q̇3]:
+//!
+//! - q1 = x_b, the bearing inner race;
+//! - q2 = x2 − V·t, the screw shaft; δ_s = q2 − q1 (Eq 27);
+//! - q3 = x3 − V·t, the nut; x_n = q3 − q2 and the response x of Eq 33 is q3.
+//!
+//! m_b·q̈1 + c_S(q̇1 − q̇2) + c_B·q̇1 + F_b = K_s(t)(q2 − q1)
+//! m_s·q̈2 + c_S(q̇2 − q̇1) + c_N(q̇2 − q̇3) + K_s(t)(q2 − q1) = F_n
+//! m_n·q̈3 + c_N(q̇3 − q̇2) + F_n = F0·sin(2πft)
+//!
+//! Cost of one right-hand side: two bearing-ball and two nut-ball force evaluations (the
+//! healthy row and both nut sections are identical balls, MODEL.md item 4), one sine, and
+//! one more ball force for each ball currently inside a defect — independent of the number
+//! of balls in the bearing.
+
+use crate::defect::{Profile, Race, Row};
+use crate::machine::Derived;
+use crate::model::contact::AxialContact;
+use crate::model::problem::{Problem, ProblemError};
+use crate::solve::OdeSystem;
+
+/// Most balls that may be inside defects at once.
+pub const MAX_BALLS_IN_DEFECTS: usize = 64;
+
+/// One defect in motion: its profile, its leading-edge angle θ0 and the angular speed Ω at
+/// which the balls pass it (ω_c on the outer race, ω_n − ω_c on the inner, Eq 6).
+#[derive(Debug, Clone, PartialEq)]
+struct MovingDefect {
+    profile: Profile,
+    theta0: f64,
+    omega: f64,
+    race: Race,
+    row: Row,
+    edges: Vec<f64>,
+}
+
+/// The right-hand side of Eq 29 with every constant resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeedSystem {
+    inv_m: [f64; 3],
+    c_b: f64,
+    c_s: f64,
+    c_n: f64,
+    ball: AxialContact,
+    nut: AxialContact,
+    z: f64,
+    z_count: u32,
+    n_s: f64,
+    x_b0: f64,
+    x_n0: f64,
+    screw_k_len: f64,
+    x0: f64,
+    feed: f64,
+    f0: f64,
+    w_exc: f64,
+    pitch: f64,
+    defects: Vec<MovingDefect>,
+    /// Derived constants the system was built from.
+    pub derived: Derived,
+}
+
+/// Drop of one ball inside one or more defects.
+#[derive(Debug, Clone, Copy, Default)]
+struct BallDrop {
+    row: Row,
+    ball: u32,
+    outer_m: f64,
+    inner_m: f64,
+}
+
+impl FeedSystem {
+    /// Resolve `problem` into a right-hand side.
+    ///
+    /// # Errors
+    /// [`ProblemError`] if the machine, a defect or the operating point is invalid.
+    pub fn new(problem: &Problem) -> Result<Self, ProblemError> {
+        let m = &problem.machine;
+        m.validate()?;
+        problem.validate_operating()?;
+        let d = Derived::new(m)?;
+        let op = &problem.operating;
+        let geo = m.bearing_geometry();
+        let omega_c = geo.cage_speed_rad_s(op.motor_speed_rad_s);
+        let z = m.bearing.balls_per_row;
+        let pitch = 2.0 * std::f64::consts::PI / f64::from(z);
+        let mut defects = Vec::with_capacity(problem.defects.len());
+        let mut balls_at_once = 0usize;
+        for (index, def) in problem.defects.iter().enumerate() {
+            let race_d = match def.race {
+                Race::Outer => m.bearing.outer_race_diameter_mm,
+                Race::Inner => m.bearing.inner_race_diameter_mm,
+            } * 1e-3;
+            let profile = Profile::new(def, race_d, m.bearing.ball_diameter_mm * 1e-3)
+                .map_err(|source| ProblemError::Defect { index, source })?;
+            balls_at_once += (profile.span_rad / pitch).ceil() as usize + 1;
+            let omega = match def.race {
+                Race::Outer => omega_c,
+                Race::Inner => op.motor_speed_rad_s - omega_c,
+            };
+            defects.push(MovingDefect {
+                edges: profile.breakpoints(),
+                profile,
+                theta0: def.start_angle_rad.unwrap_or(pitch / 2.0),
+                omega,
+                race: def.race,
+                row: def.row,
+            });
+        }
+        if balls_at_once > MAX_BALLS_IN_DEFECTS {
+            return Err(ProblemError::TooManyBallsInDefects {
+                balls: balls_at_once,
+                max: MAX_BALLS_IN_DEFECTS,
+            });
+        }
+        Ok(FeedSystem {
+            inv_m: [1.0 / d.m_b_kg, 1.0 / d.m_s_kg, 1.0 / d.m_n_kg],
+            c_b: d.c_b_ns_per_m,
+            c_s: d.c_s_ns_per_m,
+            c_n: d.c_n_ns_per_m,
+            ball: d.bearing_ball(m),
+            nut: d.nut_ball(m),
+            z: f64::from(z),
+            z_count: z,
+            n_s: f64::from(m.nut.loaded_balls_per_section),
+            x_b0: d.x_b0_m,
+            x_n0: d.x_n0_m,
+            screw_k_len: d.screw_stiffness_length_n,
+            x0: m.screw.nut_start_m,
+            feed: m.feed_speed_m_s(op.motor_speed_rad_s),
+            f0: op.force_n,
+            w_exc: 2.0 * std::f64::consts::PI * op.excitation_hz,
+            pitch,
+            defects,
+            derived: d,
+        })
+    }
+
+    /// Nut position X(t) = X0 + ω_n·P·t/(2π), m (Eq 26).
+    #[inline]
+    pub fn nut_position(&self, t: f64) -> f64 {
+        self.x0 + self.feed * t
+    }
+
+    /// K_s(t) of Eq 26, N/m.
+    #[inline]
+    pub fn screw_stiffness(&self, t: f64) -> f64 {
+        self.screw_k_len / self.nut_position(t)
+    }
+
+    /// Excitation F(t) = F0·sin(2πft), N.
+    #[inline]
+    pub fn excitation(&self, t: f64) -> f64 {
+        self.f0 * (self.w_exc * t).sin()
+    }
+
+    /// The balls inside defects, with their drops: the piece of each profile is chosen at
+    /// `piece_time` and evaluated at `t`. Returns the count written into `out`.
+    fn ball_drops(
+        &self,
+        t: f64,
+        piece_time: f64,
+        out: &mut [BallDrop; MAX_BALLS_IN_DEFECTS],
+    ) -> usize {
+        let mut n = 0usize;
+        for d in &self.defects {
+            let phase = d.omega * piece_time - d.theta0;
+            let mut psi_min = phase.rem_euclid(self.pitch);
+            if psi_min >= self.pitch {
+                psi_min -= self.pitch;
+            }
+            let n0 = ((phase - psi_min) / self.pitch).round() as i64;
+            let shift = d.omega * (t - piece_time);
+            let mut m = 0i64;
+            loop {
+                let psi = psi_min + m as f64 * self.pitch;
+                let Some(piece) = d.profile.piece(psi) else {
+                    break;
+                };
+                let h = d.profile.drop_on(piece, psi + shift);
+                let ball = (m - n0).rem_euclid(i64::from(self.z_count)) as u32;
+                let slot = out[..n]
+                    .iter()
+                    .position(|b| b.ball == ball && b.row == d.row);
+                let slot = match slot {
+                    Some(s) => s,
+                    None => {
+                        out[n] = BallDrop {
+                            row: d.row,
+                            ball,
+                            outer_m: 0.0,
+                            inner_m: 0.0,
+                        };
+                        n += 1;
+                        n - 1
+                    }
+                };
+                // Several defects on one race over one ball: the deepest counts; defects
+                // on both races add.
+                match d.race {
+                    Race::Outer => out[slot].outer_m = out[slot].outer_m.max(h),
+                    Race::Inner => out[slot].inner_m = out[slot].inner_m.max(h),
+                }
+                m += 1;
+            }
+        }
+        n
+    }
+
+    /// Restoring force of the bearing pair F_b (Eq 17 as MODEL.md item 3 reads it), N:
+    /// the left row's balls, each with its own drop, minus the right row's.
+    #[inline]
+    pub fn bearing_force(&self, q1: f64, t: f64, piece_time: f64) -> f64 {
+        let u_l = self.x_b0 + q1;
+        let u_r = self.x_b0 - q1;
+        let f_l = self.ball.force(u_l, 0.0);
+        let f_r = self.ball.force(u_r, 0.0);
+        let mut left = self.z * f_l;
+        let mut right = self.z * f_r;
+        if !self.defects.is_empty() {
+            let mut drops = [BallDrop::default(); MAX_BALLS_IN_DEFECTS];
+            let n = self.ball_drops(t, piece_time, &mut drops);
+            for b in &drops[..n] {
+                let h = b.outer_m + b.inner_m;
+                match b.row {
+                    Row::Left => left += self.ball.force(u_l, h) - f_l,
+                    Row::Right => right += self.ball.force(u_r, h) - f_r,
+                }
+            }
+        }
+        left - right
+    }
+
+    /// Restoring force of the nut F_n (Eq 25), N, at relative displacement x_n = q3 − q2.
+    #[inline]
+    pub fn nut_force(&self, x_n: f64) -> f64 {
+        self.n_s * (self.nut.force(self.x_n0 + x_n, 0.0) - self.nut.force(self.x_n0 - x_n, 0.0))
+    }
+
+    /// Mechanical energy of the state relative to the preloaded equilibrium, J: kinetic,
+    /// Hertz (2/5·K·δ^2.5 per ball), and screw ½·K_s·δ_s². Conserved when the damping, the
+    /// excitation and the motor speed are zero.
+    pub fn energy(&self, t: f64, y: &[f64; 6]) -> f64 {
+        let m = [
+            1.0 / self.inv_m[0],
+            1.0 / self.inv_m[1],
+            1.0 / self.inv_m[2],
+        ];
+        let kinetic = 0.5 * (m[0] * y[3] * y[3] + m[1] * y[4] * y[4] + m[2] * y[5] * y[5]);
+        let bearing = |q1: f64| {
+            let u_l = self.x_b0 + q1;
+            let u_r = self.x_b0 - q1;
+            let mut e = self.z * (self.ball.energy(u_l, 0.0) + self.ball.energy(u_r, 0.0));
+            let mut drops = [BallDrop::default(); MAX_BALLS_IN_DEFECTS];
+            let n = self.ball_drops(t, t, &mut drops);
+            for b in &drops[..n] {
+                let h = b.outer_m + b.inner_m;
+                match b.row {
+                    Row::Left => e += self.ball.energy(u_l, h) - self.ball.energy(u_l, 0.0),
+                    Row::Right => e += self.ball.energy(u_r, h) - self.ball.energy(u_r, 0.0),
+                }
+            }
+            e
+        };
+        let nut = |x_n: f64| {
+            self.n_s
+                * (self.nut.energy(self.x_n0 + x_n, 0.0) + self.nut.energy(self.x_n0 - x_n, 0.0))
+        };
+        let ds = y[1] - y[0];
+        kinetic + bearing(y[0]) - bearing(0.0) + nut(y[2] - y[1]) - nut(0.0)
+            + 0.5 * self.screw_stiffness(t) * ds * ds
+    }
+
+    /// Acceleration of the three coordinates at (t, y), m/s².
+    pub fn accelerations(&self, t: f64, y: &[f64; 6]) -> [f64; 3] {
+        let mut dy = [0.0; 6];
+        self.rhs(t, y, &mut dy, t);
+        [dy[3], dy[4], dy[5]]
+    }
+
+    /// Number of defects.
+    pub fn defect_count(&self) -> usize {
+        self.defects.len()
+    }
+}
+
+impl OdeSystem<6> for FeedSystem {
+    #[inline]
+    fn rhs(&self, t: f64, y: &[f64; 6], dy: &mut [f64; 6], piece_time: f64) {
+        let [q1, q2, q3, v1, v2, v3] = *y;
+        let fb = self.bearing_force(q1, t, piece_time);
+        let fnut = self.nut_force(q3 - q2);
+        let fs = self.screw_stiffness(t) * (q2 - q1);
+        let f = self.excitation(t);
+        dy[0] = v1;
+        dy[1] = v2;
+        dy[2] = v3;
+        dy[3] = (-self.c_s * (v1 - v2) - self.c_b * v1 - fb + fs) * self.inv_m[0];
+        dy[4] = (-self.c_s * (v2 - v1) - self.c_n * (v2 - v3) - fs + fnut) * self.inv_m[1];
+        dy[5] = (-self.c_n * (v3 - v2) - fnut + f) * self.inv_m[2];
+    }
+
+    fn next_breakpoint(&self, t: f64) -> f64 {
+        let mut best = f64::INFINITY;
+        let eps = 1e-12 * t.abs().max(1.0);
+        for d in &self.defects {
+            if d.omega <= 0.0 {
+                continue;
+            }
+            let period = self.pitch / d.omega;
+            for &e in &d.edges {
+                // Ω·t' − θ0 ≡ e (mod pitch), t' > t.
+                let n = ((d.omega * t - d.theta0 - e) / self.pitch).floor() + 1.0;
+                let mut tb = (d.theta0 + e + n * self.pitch) / d.omega;
+                while tb <= t + eps {
+                    tb += period;
+                }
+                best = best.min(tb);
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::defect::{Defect, Shape};
+
+    #[test]
+    fn equilibrium_is_force_free() {
+        let sys = FeedSystem::new(&Problem::liu2023(vec![])).unwrap();
+        assert!(sys.bearing_force(0.0, 0.3, 0.3).abs() < 1e-9);
+        assert!(sys.nut_force(0.0).abs() < 1e-9);
+        // Pushing the race towards the left row raises F_b (MODEL.md item 3).
+        assert!(sys.bearing_force(1e-7, 0.0, 0.0) > 0.0);
+        assert!(sys.nut_force(1e-7) > 0.0);
+    }
+
+    /// A ball inside a deep defect carries nothing: F_b at x_b = 0 drops by exactly one
+    /// ball's preload share, 290/13 N.
+    #[test]
+    fn deep_defect_unloads_one_ball() {
+        let mut d = Defect::liu2023_default();
+        d.shape = Shape::Rectangle;
+        // Put the defect's leading edge just behind ball 1 at t = 0.
+        d.start_angle_rad = Some(-0.01);
+        let sys = FeedSystem::new(&Problem::liu2023(vec![d])).unwrap();
+        let fb = sys.bearing_force(0.0, 0.0, 0.0);
+        assert!((fb + 290.0 / 13.0).abs() < 1e-9, "{fb}");
+    }
+
+    /// The breakpoints fall where balls cross the profile's edges, once per ball pass
+    /// per edge: four edges of the half-sine every 1/BPFO.
+    #[test]
+    fn breakpoints_follow_ball_passes() {
+        let sys = FeedSystem::new(&Problem::liu2023(vec![Defect::liu2023_default()])).unwrap();
+        let mut t = 0.0;
+        let mut n = 0;
+        while t < 1.0 {
+            t = sys.next_breakpoint(t);
+            n += 1;
+        }
+        // BPFO = 14.126 Hz: 14 or 15 passes in the first second, 4 edges each.
+        assert!((56..=61).contains(&(n - 1)), "{n}");
+    }
+}

@@ -1,0 +1,272 @@
+//! Numerical properties of the feed-system model and its solvers: the preloaded
+//! equilibrium, energy conservation, convergence orders, and the BPFO line.
+//!
+//! References are independent of the runs they check: a much tighter adaptive solve, a
+//! closed-form energy, and the spectrum of the healthy machine.
+
+use feeddiag::defect::{Defect, Shape};
+use feeddiag::model::{FeedSystem, Problem};
+use feeddiag::simulate::{simulate, SimulationSpec, Trajectory};
+use feeddiag::solve::{integrate, Method, Sampling, SolverOptions};
+
+fn spec(method: Method, settle: f64, duration: f64, fs: f64) -> SimulationSpec {
+    SimulationSpec {
+        settle_s: settle,
+        duration_s: duration,
+        sample_rate_hz: fs,
+        method,
+        acceleration: false,
+        initial_state: None,
+    }
+}
+
+fn dp(rtol: f64, breakpoints: bool) -> Method {
+    Method::Dopri5 { rtol, breakpoints }
+}
+
+fn rk4(step_s: f64, breakpoints: bool) -> Method {
+    Method::Rk4 {
+        step_s,
+        breakpoints,
+    }
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn max_abs(a: &[f64]) -> f64 {
+    a.iter().map(|x| x.abs()).fold(0.0, f64::max)
+}
+
+fn run(p: &Problem, s: &SimulationSpec) -> Trajectory {
+    simulate(p, s).expect("simulation")
+}
+
+fn rectangle() -> Problem {
+    let mut d = Defect::liu2023_default();
+    d.shape = Shape::Rectangle;
+    Problem::liu2023(vec![d])
+}
+
+fn orders(errs: &[f64]) -> Vec<f64> {
+    errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
+}
+
+/// Order 4 on the smooth healthy case (default operating point, 50 ms from rest).
+/// Measured: errors 9.4e-14, 5.8e-15, 3.6e-16 m at h = 10, 5, 2.5 µs (ratios 16.2, 16.1).
+#[test]
+fn rk4_is_fourth_order_on_the_healthy_case() {
+    let p = Problem::liu2023(vec![]);
+    let reference = run(&p, &spec(dp(1e-12, true), 0.0, 0.05, 20_000.0));
+    let errs: Vec<f64> = [1e-5, 5e-6, 2.5e-6]
+        .iter()
+        .map(|&h| {
+            max_abs_diff(
+                run(&p, &spec(rk4(h, false), 0.0, 0.05, 20_000.0)).x(),
+                reference.x(),
+            )
+        })
+        .collect();
+    for o in orders(&errs) {
+        assert!(
+            (3.7..4.3).contains(&o),
+            "orders {:?}, errors {errs:?}",
+            orders(&errs)
+        );
+    }
+}
+
+/// Across the rectangle's jumps (a ball enters at 35 ms and leaves at 62 ms), plain RK4
+/// falls to first order; split at the breakpoints it is fourth order again. Measured on
+/// 100 ms of the default case with a rectangle: plain RK4 errors 4.7e-10 → 2.0e-11 m for
+/// h = 8 → 0.5 µs (mean order 1.1, erratic); split, 1.3e-13, 8.2e-15, 5.1e-16, 3.2e-17 m
+/// (order 4.0 at each halving).
+#[test]
+fn rectangle_jump_order_with_and_without_breakpoints() {
+    let p = rectangle();
+    let reference = run(&p, &spec(dp(1e-12, true), 0.0, 0.1, 20_000.0));
+    let steps = [8e-6, 4e-6, 2e-6, 1e-6];
+    let err = |bp: bool| -> Vec<f64> {
+        steps
+            .iter()
+            .map(|&h| {
+                max_abs_diff(
+                    run(&p, &spec(rk4(h, bp), 0.0, 0.1, 20_000.0)).x(),
+                    reference.x(),
+                )
+            })
+            .collect()
+    };
+    let plain = err(false);
+    let split = err(true);
+    let mean_plain = (plain[0] / plain[3]).log2() / 3.0;
+    assert!(
+        (0.3..2.0).contains(&mean_plain),
+        "plain RK4 order {mean_plain}: {plain:?}"
+    );
+    for o in orders(&split) {
+        assert!(
+            (3.6..4.4).contains(&o),
+            "split RK4 orders {:?}: {split:?}",
+            orders(&split)
+        );
+    }
+    // At equal work the split solve is at least 1000 times more accurate.
+    assert!(split[1] * 1000.0 < plain[1]);
+}
+
+/// DOPRI5 meets its tolerance against a much tighter run: the global error in x is within
+/// 10·rtol of max|x| (measured: 1.8–5.5·rtol healthy, 2.9–6.9·rtol with the rectangle).
+#[test]
+fn adaptive_solver_meets_its_tolerance() {
+    for (p, dur) in [(Problem::liu2023(vec![]), 0.05), (rectangle(), 0.1)] {
+        let reference = run(&p, &spec(dp(1e-12, true), 0.0, dur, 20_000.0));
+        let scale = max_abs(reference.x());
+        for bp in [true, false] {
+            for rtol in [1e-5, 1e-6, 1e-7, 1e-8] {
+                let t = run(&p, &spec(dp(rtol, bp), 0.0, dur, 20_000.0));
+                let rel = max_abs_diff(t.x(), reference.x()) / scale;
+                assert!(
+                    rel < 10.0 * rtol,
+                    "rtol {rtol}, breakpoints {bp}: error {rel}"
+                );
+            }
+        }
+    }
+}
+
+/// No excitation, no defect: the preloaded equilibrium stays at rest for 1 s while the
+/// nut feeds at 40.7 mm/s (K_s(t) varies, but with no deformation it exerts no force).
+#[test]
+fn equilibrium_stays_at_rest() {
+    let mut p = Problem::liu2023(vec![]);
+    p.operating.force_n = 0.0;
+    for method in [dp(1e-6, true), rk4(1e-5, false)] {
+        let t = run(&p, &spec(method, 0.0, 1.0, 1000.0));
+        let worst = t
+            .positions
+            .iter()
+            .chain(&t.velocities)
+            .map(|v| max_abs(v))
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-20, "{method:?}: drift {worst}");
+    }
+}
+
+/// No damping, no forcing, motor stopped: the mechanical energy (closed form: kinetic,
+/// 2/5·K·δ^2.5 per ball, ½K_s δ_s²) is conserved to the integrator's tolerance, from a
+/// displaced start, for a healthy bearing and for one with a ball resting in a defect.
+///
+/// A non-symplectic method's energy error accumulates over the ~6000 periods of the
+/// 6.1 kHz mode in 1 s: measured drift 2.6e-4, 2.9e-5, 3.0e-6, 3.1e-7 at rtol 1e-6 … 1e-9
+/// (about 300·rtol, and proportional to it). The test pins both: below 500·rtol, and
+/// falling at least 8-fold per decade of rtol.
+#[test]
+fn energy_is_conserved_without_damping_and_forcing() {
+    for defects in [
+        vec![],
+        vec![Defect {
+            depth_mm: 0.002,
+            start_angle_rad: Some(-0.05),
+            ..Defect::liu2023_default()
+        }],
+    ] {
+        let mut p = Problem::liu2023(defects);
+        p.machine.damping.damping_ratio = 0.0;
+        p.operating.force_n = 0.0;
+        p.operating.motor_speed_rad_s = 0.0;
+        let sys = FeedSystem::new(&p).unwrap();
+        let y0 = [0.5e-6, 1.0e-6, 3.0e-6, 0.0, 0.0, 0.0];
+        let e0 = sys.energy(0.0, &y0);
+        assert!(e0 > 0.0);
+        let mut drifts = vec![];
+        for rtol in [1e-6, 1e-7, 1e-8, 1e-9] {
+            let sampling = Sampling {
+                start_s: 0.0,
+                rate_hz: 2000.0,
+                count: 2001,
+            };
+            let mut worst = 0.0f64;
+            let atol = [
+                rtol * 1e-6,
+                rtol * 1e-6,
+                rtol * 1e-6,
+                rtol * 1e-3,
+                rtol * 1e-3,
+                rtol * 1e-3,
+            ];
+            integrate(
+                &sys,
+                0.0,
+                y0,
+                &sampling,
+                &SolverOptions::new(dp(rtol, true), atol),
+                |_, t, y| worst = worst.max((sys.energy(t, y) - e0).abs() / e0),
+            )
+            .unwrap();
+            assert!(
+                worst < 500.0 * rtol,
+                "rtol {rtol}: relative energy drift {worst}"
+            );
+            drifts.push(worst);
+        }
+        for w in drifts.windows(2) {
+            assert!(
+                w[0] > 8.0 * w[1],
+                "drift not proportional to rtol: {drifts:?}"
+            );
+        }
+    }
+}
+
+/// Amplitude of the single-frequency DFT of `x` (Hann-windowed) at `f` Hz.
+fn line_amplitude(x: &[f64], fs: f64, f: f64) -> f64 {
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let (mut re, mut im, mut wsum) = (0.0, 0.0, 0.0);
+    for (k, &v) in x.iter().enumerate() {
+        let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * k as f64 / n as f64).cos();
+        let ph = 2.0 * std::f64::consts::PI * f * k as f64 / fs;
+        re += w * (v - mean) * ph.cos();
+        im -= w * (v - mean) * ph.sin();
+        wsum += w;
+    }
+    2.0 * (re * re + im * im).sqrt() / wsum
+}
+
+/// The default defect (half-sine, L = 5, B = 3, H_d = 1 mm, ω_n = 16 rad/s, F0 = 50 N at
+/// 120 Hz) puts a line at BPFO = 14.126 Hz into the spectrum of x that the healthy
+/// machine lacks. The window holds 28 whole BPFO periods.
+#[test]
+fn default_defect_shows_bpfo_line() {
+    let bpfo = 14.126_4;
+    let duration = 28.0 / bpfo;
+    let fs = 10_000.0;
+    let s = spec(dp(1e-6, true), 0.5, duration, fs);
+    let faulty = run(&Problem::liu2023(vec![Defect::liu2023_default()]), &s);
+    let healthy = run(&Problem::liu2023(vec![]), &s);
+    let a_f = line_amplitude(faulty.x(), fs, bpfo);
+    let a_h = line_amplitude(healthy.x(), fs, bpfo);
+    // Off-line neighbours of the faulty spectrum, away from BPFO's harmonics.
+    let floor = [10.0, 12.0, 16.5, 18.5]
+        .iter()
+        .map(|&f| line_amplitude(faulty.x(), fs, f))
+        .fold(0.0, f64::max);
+    assert!(
+        a_f > 100.0 * a_h,
+        "BPFO line {a_f:e} m vs healthy {a_h:e} m"
+    );
+    assert!(
+        a_f > 5.0 * floor,
+        "BPFO line {a_f:e} m vs neighbours {floor:e} m"
+    );
+    // A second harmonic too.
+    assert!(
+        line_amplitude(faulty.x(), fs, 2.0 * bpfo)
+            > 100.0 * line_amplitude(healthy.x(), fs, 2.0 * bpfo)
+    );
+}
