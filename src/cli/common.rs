@@ -21,7 +21,7 @@ pub struct MachineArgs {
     #[arg(long)]
     pub worktable: bool,
     /// Nut distance from the bearing at t = 0, m (X0); default from the machine.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub nut_position: Option<f64>,
 }
 
@@ -51,10 +51,15 @@ impl MachineArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct SpeedArgs {
     /// Motor speed ω_n, rad/s [default: 16].
-    #[arg(long, value_name = "RAD_S", conflicts_with = "rpm")]
+    #[arg(
+        long,
+        value_name = "RAD_S",
+        conflicts_with = "rpm",
+        allow_negative_numbers = true
+    )]
     pub speed: Option<f64>,
     /// Motor speed, rev/min (instead of --speed).
-    #[arg(long, value_name = "RPM")]
+    #[arg(long, value_name = "RPM", allow_negative_numbers = true)]
     pub rpm: Option<f64>,
 }
 
@@ -79,10 +84,20 @@ pub struct ProblemArgs {
     #[command(flatten)]
     pub speed: SpeedArgs,
     /// Excitation frequency f, Hz.
-    #[arg(long = "freq", value_name = "HZ", default_value_t = 120.0)]
+    #[arg(
+        long = "freq",
+        value_name = "HZ",
+        default_value_t = 120.0,
+        allow_negative_numbers = true
+    )]
     pub freq_hz: f64,
     /// Excitation amplitude F0, N.
-    #[arg(long = "force", value_name = "N", default_value_t = 50.0)]
+    #[arg(
+        long = "force",
+        value_name = "N",
+        default_value_t = 50.0,
+        allow_negative_numbers = true
+    )]
     pub force_n: f64,
     /// Defect shape: none, rectangle, half-sine, triangle.
     #[arg(long, default_value = "none")]

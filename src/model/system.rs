@@ -21,7 +21,7 @@ use crate::model::problem::{Problem, ProblemError};
 use crate::solve::OdeSystem;
 
 /// Most balls that may be inside defects at once.
-pub const MAX_BALLS_IN_DEFECTS: usize = 64;
+pub const MAX_BALLS_IN_DEFECTS: usize = 32;
 
 /// One defect in motion: its profile, its leading-edge angle θ0 and the angular speed Ω at
 /// which the balls pass it (ω_c on the outer race, ω_n − ω_c on the inner, Eq 6).
@@ -154,8 +154,41 @@ impl FeedSystem {
         self.f0 * (self.w_exc * t).sin()
     }
 
-    /// The balls inside defects, with their drops: the piece of each profile is chosen at
-    /// `piece_time` and evaluated at `t`. Returns the count written into `out`.
+    /// Call `f(ball, drop)` for every ball inside defect `d`: the piece of the profile is
+    /// chosen at `piece_time` and evaluated at `t`.
+    #[inline]
+    fn for_each_ball_in<F: FnMut(u32, f64)>(
+        &self,
+        d: &MovingDefect,
+        t: f64,
+        piece_time: f64,
+        mut f: F,
+    ) {
+        let phase = d.omega * piece_time - d.theta0;
+        let mut psi_min = phase.rem_euclid(self.pitch);
+        if psi_min >= self.pitch {
+            psi_min -= self.pitch;
+        }
+        if psi_min >= d.profile.span_rad {
+            return; // the common case: no ball inside
+        }
+        let n0 = ((phase - psi_min) / self.pitch).round() as i64;
+        let shift = d.omega * (t - piece_time);
+        let mut m = 0i64;
+        loop {
+            let psi = psi_min + m as f64 * self.pitch;
+            let Some(piece) = d.profile.piece(psi) else {
+                break;
+            };
+            let ball = (m - n0).rem_euclid(i64::from(self.z_count)) as u32;
+            f(ball, d.profile.drop_on(piece, psi + shift));
+            m += 1;
+        }
+    }
+
+    /// The balls inside defects, with their drops merged per ball: several defects on one
+    /// race over one ball count the deepest; defects on both races add. Returns the count
+    /// written into `out`.
     fn ball_drops(
         &self,
         t: f64,
@@ -164,25 +197,11 @@ impl FeedSystem {
     ) -> usize {
         let mut n = 0usize;
         for d in &self.defects {
-            let phase = d.omega * piece_time - d.theta0;
-            let mut psi_min = phase.rem_euclid(self.pitch);
-            if psi_min >= self.pitch {
-                psi_min -= self.pitch;
-            }
-            let n0 = ((phase - psi_min) / self.pitch).round() as i64;
-            let shift = d.omega * (t - piece_time);
-            let mut m = 0i64;
-            loop {
-                let psi = psi_min + m as f64 * self.pitch;
-                let Some(piece) = d.profile.piece(psi) else {
-                    break;
-                };
-                let h = d.profile.drop_on(piece, psi + shift);
-                let ball = (m - n0).rem_euclid(i64::from(self.z_count)) as u32;
-                let slot = out[..n]
+            self.for_each_ball_in(d, t, piece_time, |ball, h| {
+                let slot = match out[..n]
                     .iter()
-                    .position(|b| b.ball == ball && b.row == d.row);
-                let slot = match slot {
+                    .position(|b| b.ball == ball && b.row == d.row)
+                {
                     Some(s) => s,
                     None => {
                         out[n] = BallDrop {
@@ -195,14 +214,11 @@ impl FeedSystem {
                         n - 1
                     }
                 };
-                // Several defects on one race over one ball: the deepest counts; defects
-                // on both races add.
                 match d.race {
                     Race::Outer => out[slot].outer_m = out[slot].outer_m.max(h),
                     Race::Inner => out[slot].inner_m = out[slot].inner_m.max(h),
                 }
-                m += 1;
-            }
+            });
         }
         n
     }
@@ -217,14 +233,28 @@ impl FeedSystem {
         let f_r = self.ball.force(u_r, 0.0);
         let mut left = self.z * f_l;
         let mut right = self.z * f_r;
-        if !self.defects.is_empty() {
-            let mut drops = [BallDrop::default(); MAX_BALLS_IN_DEFECTS];
-            let n = self.ball_drops(t, piece_time, &mut drops);
-            for b in &drops[..n] {
-                let h = b.outer_m + b.inner_m;
-                match b.row {
-                    Row::Left => left += self.ball.force(u_l, h) - f_l,
-                    Row::Right => right += self.ball.force(u_r, h) - f_r,
+        match self.defects.len() {
+            0 => {}
+            1 => {
+                // One defect: each ball inside it is corrected directly, no merging.
+                let d = &self.defects[0];
+                let (u, f, acc) = match d.row {
+                    Row::Left => (u_l, f_l, &mut left),
+                    Row::Right => (u_r, f_r, &mut right),
+                };
+                self.for_each_ball_in(d, t, piece_time, |_, h| {
+                    *acc += self.ball.force(u, h) - f;
+                });
+            }
+            _ => {
+                let mut drops = [BallDrop::default(); MAX_BALLS_IN_DEFECTS];
+                let n = self.ball_drops(t, piece_time, &mut drops);
+                for b in &drops[..n] {
+                    let h = b.outer_m + b.inner_m;
+                    match b.row {
+                        Row::Left => left += self.ball.force(u_l, h) - f_l,
+                        Row::Right => right += self.ball.force(u_r, h) - f_r,
+                    }
                 }
             }
         }

@@ -8,6 +8,19 @@
 //!   Hairer's 4th-order dense output, and restarts at breakpoints the system announces.
 //!
 //! The solver returns its [`SolverStats`] with the final state, on success and on failure.
+//!
+//! # Order across a jump (measured, `tests/model_numerics.rs`)
+//! On 100 ms of the paper's default case with a rectangle defect (a ball enters at 35 ms
+//! and leaves at 62 ms; its load drops from 22 N to 0 and back), against a DOPRI5 run at
+//! rtol 1e-12 with restarts:
+//! - RK4 without breakpoints: max error in x 4.7e-10, 2.7e-10, 1.1e-10, 1.5e-10, 2.0e-11 m
+//!   for h = 8, 4, 2, 1, 0.5 µs — first order on average (1.1), erratic, as a jump allows;
+//! - RK4 with its steps split at the breakpoints: 1.3e-13, 8.2e-15, 5.1e-16, 3.2e-17 m for
+//!   h = 8 … 1 µs — order 4.0 at every halving, 10⁴ times more accurate at equal work;
+//! - DOPRI5 meets its tolerance either way (global error 3–7·rtol): its error control
+//!   detects the jump and shrinks the step there, which costs rejected steps (87 against
+//!   41 at rtol 1e-9 over the two jumps); restarts remove that cost and the O(h) error of
+//!   a step that straddles a jump undetected.
 
 use serde::{Deserialize, Serialize};
 
