@@ -4,6 +4,8 @@
 //! and diagnosis downstream takes one. Nothing downstream guesses the sample rate, the
 //! units or the shaft speed: they are here, or explicitly absent.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 /// Physical quantity and unit of the samples.
@@ -76,6 +78,14 @@ pub struct RecordMeta {
     pub source: String,
     /// Time of the first sample, s, relative to the source's origin.
     pub start_time_s: f64,
+    /// Further descriptive metadata as the source gave it (`sensor`, `load_lbf`,
+    /// `machine`, ...). Empty unless a reader or writer fills it.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub attributes: BTreeMap<String, String>,
+    /// What a reader noticed but did not treat as an error (an inferred sample rate, a gap
+    /// in an MCAP stream, ...). Empty for a clean read.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 impl RecordMeta {
@@ -89,6 +99,8 @@ impl RecordMeta {
             excitation: None,
             source: String::new(),
             start_time_s: 0.0,
+            attributes: BTreeMap::new(),
+            warnings: Vec::new(),
         }
     }
 }

@@ -2,10 +2,20 @@
 //!
 //! [`read_record`] is the one entry point the rest of the engine uses: it picks the
 //! format from the file's extension (or content) and returns a validated [`Record`].
+//! [`write_record`] is its twin for output, always through [`crate::atomic::write_atomic`].
+//!
+//! Layers, as in the mcap crate: parser cores that take bytes and do no I/O
+//! ([`mat`], [`wav`], [`csv`]), record readers over them ([`mat_record`]), and streaming
+//! sources over any [`std::io::Read`] ([`stream`], [`mcap`]).
 
 use std::path::{Path, PathBuf};
 
 use crate::record::{Record, RecordError};
+
+// pub mod csv;
+pub mod mat;
+pub mod mat_record;
+// pub mod wav;
 
 /// How to pick a channel and interpret a file. Every field is optional; `Default` reads
 /// the file's first (or only) vibration channel with the rate the file states.
@@ -39,17 +49,201 @@ pub enum ReadError {
         /// The file.
         path: PathBuf,
     },
+    /// The file is not well formed: an item holds something other than what the format
+    /// requires.
+    #[error("'{path}' ({format}): {item}: expected {expected}, got {got}")]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// The format being read (`MAT v5`, `WAV`, `CSV`, `MCAP`, `f32le`).
+        format: &'static str,
+        /// The variable, field, chunk, line or record concerned.
+        item: String,
+        /// What was expected there.
+        expected: String,
+        /// What was found.
+        got: String,
+    },
+    /// The requested channel (or any usable channel) is not in the file.
+    #[error("'{path}': no channel '{wanted}' (available: {available})")]
+    NoChannel {
+        /// The file.
+        path: PathBuf,
+        /// The channel asked for.
+        wanted: String,
+        /// The channels the file has.
+        available: String,
+    },
+    /// The file does not state its sample rate and none was given.
+    #[error("'{path}': the file carries no sample rate ({hint}); pass --fs HZ")]
+    NoSampleRate {
+        /// The file.
+        path: PathBuf,
+        /// What was looked for.
+        hint: String,
+    },
+    /// An MCAP file ends in the middle of a record.
+    #[error("'{path}': truncated MCAP file: {detail}")]
+    McapTruncated {
+        /// The file.
+        path: PathBuf,
+        /// What was being read.
+        detail: String,
+    },
+    /// An MCAP chunk fails its CRC or does not decompress.
+    #[error("'{path}': corrupt MCAP chunk: {detail}")]
+    McapCorruptChunk {
+        /// The file.
+        path: PathBuf,
+        /// The reader's diagnosis.
+        detail: String,
+    },
+    /// An MCAP record declares a length beyond the reader's limit.
+    #[error("'{path}': absurd MCAP record length (limit {limit_bytes} bytes): {detail}")]
+    McapRecordTooLong {
+        /// The file.
+        path: PathBuf,
+        /// The record-length limit in force, bytes.
+        limit_bytes: usize,
+        /// The reader's diagnosis.
+        detail: String,
+    },
+    /// The messages of an MCAP channel lack the named sample field.
+    #[error("'{path}': channel '{topic}' has no sample field '{field}' (fields: {available})")]
+    MissingField {
+        /// The file.
+        path: PathBuf,
+        /// The channel's topic.
+        topic: String,
+        /// The field asked for.
+        field: String,
+        /// The fields its messages have.
+        available: String,
+    },
     /// The samples read are not fit for analysis.
     #[error(transparent)]
     Record(#[from] RecordError),
 }
 
+impl ReadError {
+    /// An I/O error on `path`.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// The file formats feeddiag reads and writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// MATLAB level-5 MAT-file (read only).
+    Mat,
+    /// RIFF WAVE.
+    Wav,
+    /// Comma-separated values with a header row.
+    Csv,
+    /// MCAP.
+    Mcap,
+}
+
+impl Format {
+    /// The format named by a path's extension, if any.
+    pub fn from_extension(path: &Path) -> Option<Format> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "mat" => Some(Format::Mat),
+            "wav" | "wave" => Some(Format::Wav),
+            "csv" | "txt" => Some(Format::Csv),
+            "mcap" => Some(Format::Mcap),
+            _ => None,
+        }
+    }
+
+    /// The format recognised from a file's first bytes, if any.
+    pub fn sniff(head: &[u8]) -> Option<Format> {
+        if head.starts_with(b"MATLAB 5.0") {
+            Some(Format::Mat)
+        } else if head.starts_with(b"RIFF") && head.get(8..12) == Some(b"WAVE") {
+            Some(Format::Wav)
+        } else if head.starts_with(b"\x89MCAP") {
+            Some(Format::Mcap)
+        } else {
+            None
+        }
+    }
+}
+
 /// Read one channel of a vibration file into a validated [`Record`].
 ///
+/// The format comes from the extension (`.mat`, `.wav`, `.csv`, `.mcap`), else from the
+/// content. `meta.source` is the path; `meta.warnings` lists what the reader inferred or
+/// noticed (an assumed sample rate, MCAP gaps, ...).
+///
 /// # Errors
-/// [`ReadError`] naming the file and what was wrong with it.
-pub fn read_record(path: &Path, _opts: &ReadOptions) -> Result<Record, ReadError> {
-    Err(ReadError::UnsupportedFormat {
-        path: path.to_path_buf(),
-    })
+/// [`ReadError`] naming the file and what was wrong with it; [`ReadError::Record`] for
+/// empty or non-finite data.
+pub fn read_record(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError> {
+    let format = match Format::from_extension(path) {
+        Some(f) => f,
+        None => {
+            let mut head = [0u8; 12];
+            let n = {
+                use std::io::Read;
+                let mut f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+                let mut n = 0;
+                while n < head.len() {
+                    match f.read(&mut head[n..]) {
+                        Ok(0) => break,
+                        Ok(k) => n += k,
+                        Err(e) => return Err(ReadError::io(path, e)),
+                    }
+                }
+                n
+            };
+            Format::sniff(&head[..n]).ok_or_else(|| ReadError::UnsupportedFormat {
+                path: path.to_path_buf(),
+            })?
+        }
+    };
+    let mut record = match format {
+        Format::Mat => mat_record::read_mat(path, opts)?,
+        Format::Wav | Format::Csv => {
+            return Err(ReadError::UnsupportedFormat {
+                path: path.to_path_buf(),
+            })
+        }
+        Format::Mcap => {
+            return Err(ReadError::UnsupportedFormat {
+                path: path.to_path_buf(),
+            })
+        }
+    };
+    record.meta.source = path.display().to_string();
+    record.validate()?;
+    Ok(record)
 }
+
+/// Read a whole file into memory, refusing files over `limit` bytes.
+pub(crate) fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+    let mut buf = Vec::new();
+    f.take(limit.saturating_add(1))
+        .read_to_end(&mut buf)
+        .map_err(|e| ReadError::io(path, e))?;
+    if buf.len() as u64 > limit {
+        return Err(ReadError::Malformed {
+            path: path.to_path_buf(),
+            format: "file",
+            item: "size".into(),
+            expected: format!("at most {limit} bytes for an in-memory read"),
+            got: "a larger file".into(),
+        });
+    }
+    Ok(buf)
+}
+
+/// Largest file read whole into memory (MAT, WAV): 4 GiB.
+pub const MAX_IN_MEMORY_FILE_BYTES: u64 = 4 << 30;
