@@ -12,10 +12,13 @@ use std::path::{Path, PathBuf};
 
 use crate::record::{Record, RecordError};
 
-// pub mod csv;
+pub use stream::{collect, open_stream, RawF32Source, SampleSource, StreamFormat};
+
+pub mod csv;
 pub mod mat;
 pub mod mat_record;
-// pub mod wav;
+pub mod stream;
+pub mod wav;
 
 /// How to pick a channel and interpret a file. Every field is optional; `Default` reads
 /// the file's first (or only) vibration channel with the rate the file states.
@@ -209,11 +212,8 @@ pub fn read_record(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError>
     };
     let mut record = match format {
         Format::Mat => mat_record::read_mat(path, opts)?,
-        Format::Wav | Format::Csv => {
-            return Err(ReadError::UnsupportedFormat {
-                path: path.to_path_buf(),
-            })
-        }
+        Format::Wav => wav::read_wav_file(path, opts)?,
+        Format::Csv => csv::read_csv_file(path, opts)?,
         Format::Mcap => {
             return Err(ReadError::UnsupportedFormat {
                 path: path.to_path_buf(),
@@ -247,3 +247,56 @@ pub(crate) fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError
 
 /// Largest file read whole into memory (MAT, WAV): 4 GiB.
 pub const MAX_IN_MEMORY_FILE_BYTES: u64 = 4 << 30;
+
+/// Failure to write a record.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The extension names no format feeddiag writes.
+    #[error("'{path}': cannot write this format (expected .wav, .csv or .mcap)")]
+    UnsupportedFormat {
+        /// The output path.
+        path: PathBuf,
+    },
+    /// The record cannot be written faithfully (no samples, a non-finite sample, a bad
+    /// rate).
+    #[error("'{path}': refusing to write: {source}")]
+    InvalidRecord {
+        /// The output path.
+        path: PathBuf,
+        /// What is wrong with the record.
+        #[source]
+        source: RecordError,
+    },
+    /// The file could not be written (nothing is left behind).
+    #[error(transparent)]
+    Io(#[from] crate::atomic::WriteError),
+}
+
+/// Write `record` to `path` in the format its extension names (`.wav`: mono IEEE float
+/// 64, `.csv`: shortest round-trip decimals, `.mcap`: see [`mcap`]), always through
+/// [`crate::atomic::write_atomic`]: a failure leaves no file behind. Every format keeps
+/// every sample bit for bit and the metadata that it can carry.
+///
+/// # Errors
+/// [`WriteError::UnsupportedFormat`] for another extension, [`WriteError::InvalidRecord`]
+/// for a record that fails [`Record::validate`], [`WriteError::Io`] for I/O failures.
+pub fn write_record(path: &Path, record: &Record) -> Result<(), WriteError> {
+    let format = Format::from_extension(path).filter(|f| !matches!(f, Format::Mat | Format::Mcap));
+    let Some(format) = format else {
+        return Err(WriteError::UnsupportedFormat {
+            path: path.to_path_buf(),
+        });
+    };
+    record
+        .validate()
+        .map_err(|source| WriteError::InvalidRecord {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    crate::atomic::write_atomic(path, |w| match format {
+        Format::Wav => wav::write_wav(w, record),
+        Format::Csv => csv::write_csv(w, record),
+        _ => Err(std::io::Error::other("unreachable format")),
+    })?;
+    Ok(())
+}

@@ -1,0 +1,506 @@
+//! CSV: a streaming reader over any [`BufRead`] and a bit-exact writer.
+//!
+//! Layout read (and written):
+//! ```text
+//! # sample_rate_hz=12000.0        optional metadata lines, `# key=value`
+//! # units=g
+//! time_s,DE [g]                   header: column names, optional ` [unit]` suffix
+//! 0.0,-0.08300435129740519
+//! ```
+//! The delimiter is `,`, else `;` or a tab if the header has one of those and no comma.
+//! The sample column is `--channel` (matched against the name without its unit suffix,
+//! or the whole header cell), else the first column that is not time. A column named
+//! `t`, `time`, `time_s` or `t_s` is the time column. The rate is, in order: `--fs`, the
+//! `# sample_rate_hz=` line, the time column (from the first step while streaming; from
+//! the whole span when a file is read whole); steps that differ from 1/rate by more than
+//! 1 % are reported as warnings. Values are parsed with Rust's `f64` parser; the writer
+//! uses `{:?}` (shortest representation that round-trips), so write → read is bit-exact.
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+use super::stream::{non_finite, SampleSource};
+use super::{ReadError, ReadOptions};
+use crate::record::{Excitation, Record, RecordMeta, Units};
+
+/// Longest line accepted, bytes.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+/// Most warnings kept about irregular time steps (later ones are counted).
+const MAX_STEP_WARNINGS: usize = 20;
+
+/// Names recognised as the time column (compared case-insensitively).
+pub const TIME_COLUMNS: [&str; 4] = ["t", "time", "time_s", "t_s"];
+
+/// Split `name [unit]` into its name and unit.
+fn split_unit(cell: &str) -> (&str, Option<&str>) {
+    let cell = cell.trim();
+    if let Some(open) = cell.rfind(" [") {
+        if let Some(unit) = cell[open + 2..].strip_suffix(']') {
+            return (cell[..open].trim(), Some(unit));
+        }
+    }
+    (cell, None)
+}
+
+/// A CSV sample source over any buffered reader (a file, stdin).
+pub struct CsvSource<R> {
+    reader: R,
+    meta: RecordMeta,
+    delimiter: char,
+    column: usize,
+    column_name: String,
+    time_column: Option<usize>,
+    line_no: u64,
+    line: Vec<u8>,
+    /// Rows read ahead while deciding the rate.
+    pending: std::collections::VecDeque<(f64, Option<f64>)>,
+    position: u64,
+    last_t: Option<f64>,
+    first_t: Option<f64>,
+    rate_from_time: bool,
+    step_warnings: usize,
+    warnings: Vec<String>,
+    done: bool,
+}
+
+impl<R: BufRead> CsvSource<R> {
+    /// Read the metadata lines and the header (and, if the rate comes from the time
+    /// column, the first two rows) and prepare to stream the chosen column.
+    ///
+    /// # Errors
+    /// [`ReadError::Malformed`] for a missing header or a bad row,
+    /// [`ReadError::NoChannel`], [`ReadError::NoSampleRate`].
+    pub fn new(reader: R, opts: &ReadOptions, source_name: &str) -> Result<Self, ReadError> {
+        let mut src = CsvSource {
+            reader,
+            meta: RecordMeta::new(f64::NAN, ""),
+            delimiter: ',',
+            column: 0,
+            column_name: String::new(),
+            time_column: None,
+            line_no: 0,
+            line: Vec::new(),
+            pending: Default::default(),
+            position: 0,
+            last_t: None,
+            first_t: None,
+            rate_from_time: false,
+            step_warnings: 0,
+            warnings: Vec::new(),
+            done: false,
+        };
+        src.meta.source = source_name.to_string();
+        let mut file_rate = None;
+        let header = loop {
+            let Some(line) = src.next_line()? else {
+                return Err(src.malformed(
+                    "header",
+                    "a header row of column names",
+                    "end of input",
+                ));
+            };
+            let line = line.trim().to_string();
+            if line.is_empty() {
+                continue;
+            }
+            if let Some(kv) = line.strip_prefix('#') {
+                if let Some((k, v)) = kv.split_once('=') {
+                    src.apply_meta(k.trim(), v.trim(), &mut file_rate);
+                }
+                continue;
+            }
+            break line;
+        };
+        src.delimiter = if header.contains(',') {
+            ','
+        } else if header.contains(';') {
+            ';'
+        } else if header.contains('\t') {
+            '\t'
+        } else {
+            ','
+        };
+        let cells: Vec<&str> = header.split(src.delimiter).collect();
+        let names: Vec<(&str, Option<&str>)> = cells.iter().map(|c| split_unit(c)).collect();
+        src.time_column = names
+            .iter()
+            .position(|(n, _)| TIME_COLUMNS.iter().any(|t| t.eq_ignore_ascii_case(n)));
+        let column = match &opts.channel {
+            Some(ch) => names
+                .iter()
+                .zip(&cells)
+                .position(|((n, _), cell)| n == ch || cell.trim() == ch),
+            None => (0..names.len()).find(|i| Some(*i) != src.time_column),
+        };
+        let Some(column) = column else {
+            return Err(ReadError::NoChannel {
+                path: PathBuf::from(source_name),
+                wanted: opts
+                    .channel
+                    .clone()
+                    .unwrap_or_else(|| "a sample column".into()),
+                available: names.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+            });
+        };
+        src.column = column;
+        src.column_name = names[column].0.to_string();
+        if src.meta.channel.is_empty() || opts.channel.is_some() {
+            src.meta.channel = src.column_name.clone();
+        }
+        if let Some(unit) = names[column].1 {
+            src.meta.units = Units::from_symbol(unit);
+        }
+        let rate = match (opts.sample_rate_hz, file_rate) {
+            (Some(fs), _) => Some(fs),
+            (None, Some(r)) => Some(r),
+            (None, None) => None,
+        };
+        match rate {
+            Some(r) => src.meta.sample_rate_hz = r,
+            None => {
+                if src.time_column.is_none() {
+                    return Err(ReadError::NoSampleRate {
+                        path: PathBuf::from(source_name),
+                        hint: "no time column (t, time, time_s) and no '# sample_rate_hz=' line"
+                            .into(),
+                    });
+                }
+                for _ in 0..2 {
+                    if let Some(row) = src.parse_row()? {
+                        src.pending.push_back(row);
+                    }
+                }
+                let t: Vec<f64> = src.pending.iter().filter_map(|(_, t)| *t).collect();
+                match t.as_slice() {
+                    [a, b] if b > a => {
+                        src.meta.sample_rate_hz = 1.0 / (b - a);
+                        src.rate_from_time = true;
+                    }
+                    _ => {
+                        return Err(src.malformed(
+                            "time column",
+                            "two increasing times to give the sample rate",
+                            &format!("{t:?}"),
+                        ))
+                    }
+                }
+            }
+        }
+        if let Some((_, Some(t0))) = src.pending.front() {
+            src.meta.start_time_s = *t0;
+        }
+        Ok(src)
+    }
+
+    fn apply_meta(&mut self, k: &str, v: &str, rate: &mut Option<f64>) {
+        let num = v.parse::<f64>().ok();
+        match k {
+            "sample_rate_hz" => *rate = num,
+            "channel" => self.meta.channel = v.to_string(),
+            "units" => self.meta.units = Units::from_symbol(v),
+            "shaft_speed_hz" => self.meta.shaft_speed_hz = num,
+            "start_time_s" => self.meta.start_time_s = num.unwrap_or(0.0),
+            "excitation_hz" | "excitation_force_n" => {
+                let e = self.meta.excitation.get_or_insert(Excitation {
+                    frequency_hz: f64::NAN,
+                    force_n: f64::NAN,
+                });
+                if k == "excitation_hz" {
+                    e.frequency_hz = num.unwrap_or(f64::NAN);
+                } else {
+                    e.force_n = num.unwrap_or(f64::NAN);
+                }
+            }
+            _ => {
+                if let Some(a) = k.strip_prefix("attr.") {
+                    self.meta.attributes.insert(a.to_string(), v.to_string());
+                }
+            }
+        }
+    }
+
+    fn malformed(&self, item: &str, expected: &str, got: &str) -> ReadError {
+        ReadError::Malformed {
+            path: PathBuf::from(&self.meta.source),
+            format: "CSV",
+            item: item.to_string(),
+            expected: expected.to_string(),
+            got: got.to_string(),
+        }
+    }
+
+    /// The next line (without its terminator), at most [`MAX_LINE_BYTES`] long.
+    fn next_line(&mut self) -> Result<Option<String>, ReadError> {
+        self.line.clear();
+        loop {
+            let buf = match self.reader.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(ReadError::io(Path::new(&self.meta.source), e)),
+            };
+            if buf.is_empty() {
+                if self.line.is_empty() {
+                    return Ok(None);
+                }
+                break;
+            }
+            let (take, found) = match buf.iter().position(|&b| b == b'\n') {
+                Some(i) => (i + 1, true),
+                None => (buf.len(), false),
+            };
+            self.line.extend_from_slice(&buf[..take]);
+            self.reader.consume(take);
+            if self.line.len() > MAX_LINE_BYTES {
+                return Err(self.malformed(
+                    &format!("line {}", self.line_no + 1),
+                    &format!("at most {MAX_LINE_BYTES} bytes"),
+                    "a longer line",
+                ));
+            }
+            if found {
+                break;
+            }
+        }
+        self.line_no += 1;
+        let s = std::str::from_utf8(&self.line).map_err(|_| {
+            self.malformed(
+                &format!("line {}", self.line_no),
+                "UTF-8 text",
+                "invalid bytes",
+            )
+        })?;
+        Ok(Some(s.trim_end_matches(['\n', '\r']).to_string()))
+    }
+
+    /// The next data row: (sample, time).
+    fn parse_row(&mut self) -> Result<Option<(f64, Option<f64>)>, ReadError> {
+        loop {
+            let Some(line) = self.next_line()? else {
+                return Ok(None);
+            };
+            if line.trim().is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let cells: Vec<&str> = line.split(self.delimiter).collect();
+            let get = |i: usize, name: &str| -> Result<f64, ReadError> {
+                let cell = cells.get(i).ok_or_else(|| {
+                    self.malformed(
+                        &format!("line {}", self.line_no),
+                        &format!("a value in column '{name}' (column {})", i + 1),
+                        &format!("{} columns", cells.len()),
+                    )
+                })?;
+                cell.trim().parse::<f64>().map_err(|_| {
+                    self.malformed(
+                        &format!("line {}, column '{name}'", self.line_no),
+                        "a number",
+                        &format!("'{}'", cell.trim()),
+                    )
+                })
+            };
+            let x = get(self.column, &self.column_name)?;
+            let t = match self.time_column {
+                Some(i) => Some(get(i, "time")?),
+                None => None,
+            };
+            return Ok(Some((x, t)));
+        }
+    }
+
+    fn check_step(&mut self, t: f64) {
+        if let Some(prev) = self.last_t {
+            let dt = 1.0 / self.meta.sample_rate_hz;
+            let step = t - prev;
+            if (step - dt).abs() > 0.01 * dt {
+                if self.step_warnings < MAX_STEP_WARNINGS {
+                    self.warnings.push(format!(
+                        "line {}: time step {step} s, expected {dt} s (gap, overlap or jitter; \
+                         samples joined)",
+                        self.line_no
+                    ));
+                } else if self.step_warnings == MAX_STEP_WARNINGS {
+                    self.warnings
+                        .push("further irregular time steps not listed".to_string());
+                }
+                self.step_warnings += 1;
+            }
+        }
+        self.first_t.get_or_insert(t);
+        self.last_t = Some(t);
+    }
+
+    /// First and last time-column values and the number of rows read, if there is a
+    /// time column.
+    pub fn time_span(&self) -> Option<(f64, f64, u64)> {
+        Some((self.first_t?, self.last_t?, self.position))
+    }
+
+    /// Whether the rate was taken from the time column.
+    pub fn rate_from_time(&self) -> bool {
+        self.rate_from_time
+    }
+}
+
+impl<R: BufRead> SampleSource for CsvSource<R> {
+    fn meta(&self) -> &RecordMeta {
+        &self.meta
+    }
+
+    fn read_chunk(&mut self, out: &mut Vec<f64>, max: usize) -> Result<usize, ReadError> {
+        let mut n = 0;
+        while n < max && !self.done {
+            let row = match self.pending.pop_front() {
+                Some(r) => Some(r),
+                None => self.parse_row()?,
+            };
+            let Some((x, t)) = row else {
+                self.done = true;
+                break;
+            };
+            if !x.is_finite() {
+                return Err(non_finite(&self.meta.source, self.position, x));
+            }
+            if let Some(t) = t {
+                self.check_step(t);
+            }
+            out.push(x);
+            self.position += 1;
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+}
+
+/// Read a CSV file whole into a record (not yet validated). A rate from the time column
+/// is refined from the whole span: `(n - 1) / (t_last - t_first)`.
+///
+/// # Errors
+/// As [`CsvSource::new`] and [`SampleSource::read_chunk`].
+pub fn read_csv_file(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError> {
+    let f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+    let mut src = CsvSource::new(
+        std::io::BufReader::new(f),
+        opts,
+        &path.display().to_string(),
+    )?;
+    let mut samples = Vec::new();
+    while src.read_chunk(&mut samples, 1 << 16)? > 0 {}
+    let mut meta = src.meta().clone();
+    if src.rate_from_time() {
+        if let Some((t0, t1, n)) = src.time_span().filter(|(a, b, n)| *n > 1 && b > a) {
+            meta.sample_rate_hz = (n - 1) as f64 / (t1 - t0);
+        }
+        meta.warnings
+            .push("sample rate taken from the time column".to_string());
+    }
+    meta.warnings.extend(src.warnings().iter().cloned());
+    Ok(Record::new(samples, meta))
+}
+
+/// Write `record` as CSV: `# key=value` metadata lines, a header `time_s,<channel> [unit]`,
+/// then one row per sample, every number in shortest round-trip form (`{:?}`).
+///
+/// # Errors
+/// Any error of `w`.
+pub fn write_csv(w: &mut dyn Write, record: &Record) -> std::io::Result<()> {
+    let m = &record.meta;
+    let clean = |s: &str| s.replace([',', '\n', '\r', '[', ']'], "_");
+    writeln!(w, "# feeddiag record")?;
+    writeln!(w, "# sample_rate_hz={:?}", m.sample_rate_hz)?;
+    writeln!(w, "# channel={}", clean(&m.channel))?;
+    writeln!(w, "# units={}", m.units.symbol())?;
+    if let Some(s) = m.shaft_speed_hz {
+        writeln!(w, "# shaft_speed_hz={s:?}")?;
+    }
+    if let Some(e) = m.excitation {
+        writeln!(w, "# excitation_hz={:?}", e.frequency_hz)?;
+        writeln!(w, "# excitation_force_n={:?}", e.force_n)?;
+    }
+    writeln!(w, "# start_time_s={:?}", m.start_time_s)?;
+    for (k, v) in &m.attributes {
+        writeln!(w, "# attr.{}={}", clean(k).replace('=', "_"), clean(v))?;
+    }
+    let channel = if m.channel.is_empty() {
+        "x".to_string()
+    } else {
+        clean(&m.channel)
+    };
+    writeln!(w, "time_s,{channel} [{}]", m.units.symbol())?;
+    let fs = m.sample_rate_hz;
+    for (i, x) in record.samples.iter().enumerate() {
+        let t = m.start_time_s + i as f64 / fs;
+        writeln!(w, "{t:?},{x:?}")?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str, opts: &ReadOptions) -> Result<Record, ReadError> {
+        let mut src = CsvSource::new(text.as_bytes(), opts, "mem.csv")?;
+        super::super::stream::collect(&mut src)
+    }
+
+    #[test]
+    fn time_column_gives_rate_and_channel_by_name() {
+        let r = read(
+            "t,a,b [m]\n0,1,2\n0.5,3,4\n1.0,5,6\n",
+            &ReadOptions {
+                channel: Some("b".into()),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(r.samples, [2.0, 4.0, 6.0]);
+        assert_eq!(r.meta.sample_rate_hz, 2.0);
+        assert_eq!(r.meta.units, Units::Metre);
+        assert!(r.meta.warnings.is_empty());
+        let e = read("a;b\n1;2\n", &ReadOptions::default()).unwrap_err();
+        assert!(matches!(e, ReadError::NoSampleRate { .. }), "{e}");
+        let r = read(
+            "a;b\n1;2\n",
+            &ReadOptions {
+                sample_rate_hz: Some(5.0),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(r.samples, [1.0]);
+        let e = read("time,x\n0,1\n0.1,zz\n", &ReadOptions::default()).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("line 3, column 'x'") && msg.contains("'zz'"),
+            "{msg}"
+        );
+        let e = read("time,x\n0,1\n0.1,NaN\n", &ReadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("sample 1"), "{e}");
+        let r = read("t,x\n0,1\n1,2\n2,3\n5,4\n", &ReadOptions::default()).unwrap();
+        assert_eq!(r.meta.warnings.len(), 1, "{:?}", r.meta.warnings);
+    }
+
+    #[test]
+    fn write_then_read_is_bit_exact() {
+        let mut meta = RecordMeta::new(12_000.0, "DE");
+        meta.source = "mem.csv".into();
+        meta.units = Units::StandardGravity;
+        meta.shaft_speed_hz = Some(1797.0 / 60.0);
+        meta.attributes.insert("load_lbf".into(), "25".into());
+        let x = vec![0.1, -1e-300, 1.0 / 3.0, f64::MAX, 5e-324, -0.0];
+        let rec = Record::new(x, meta);
+        let mut b = Vec::new();
+        write_csv(&mut b, &rec).unwrap();
+        let back = read(std::str::from_utf8(&b).unwrap(), &ReadOptions::default()).unwrap();
+        assert_eq!(back.meta, rec.meta);
+        assert!(back
+            .samples
+            .iter()
+            .zip(&rec.samples)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+}
