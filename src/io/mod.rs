@@ -12,11 +12,15 @@ use std::path::{Path, PathBuf};
 
 use crate::record::{Record, RecordError};
 
+pub use mcap::McapSource;
+pub use mcap_write::{McapWriteError, McapWriter, VibrationChannel};
 pub use stream::{collect, open_stream, RawF32Source, SampleSource, StreamFormat};
 
 pub mod csv;
 pub mod mat;
 pub mod mat_record;
+pub mod mcap;
+pub mod mcap_write;
 pub mod stream;
 pub mod wav;
 
@@ -214,11 +218,7 @@ pub fn read_record(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError>
         Format::Mat => mat_record::read_mat(path, opts)?,
         Format::Wav => wav::read_wav_file(path, opts)?,
         Format::Csv => csv::read_csv_file(path, opts)?,
-        Format::Mcap => {
-            return Err(ReadError::UnsupportedFormat {
-                path: path.to_path_buf(),
-            })
-        }
+        Format::Mcap => mcap::read_mcap_file(path, opts)?,
     };
     record.meta.source = path.display().to_string();
     record.validate()?;
@@ -281,7 +281,7 @@ pub enum WriteError {
 /// [`WriteError::UnsupportedFormat`] for another extension, [`WriteError::InvalidRecord`]
 /// for a record that fails [`Record::validate`], [`WriteError::Io`] for I/O failures.
 pub fn write_record(path: &Path, record: &Record) -> Result<(), WriteError> {
-    let format = Format::from_extension(path).filter(|f| !matches!(f, Format::Mat | Format::Mcap));
+    let format = Format::from_extension(path).filter(|f| *f != Format::Mat);
     let Some(format) = format else {
         return Err(WriteError::UnsupportedFormat {
             path: path.to_path_buf(),
@@ -296,7 +296,8 @@ pub fn write_record(path: &Path, record: &Record) -> Result<(), WriteError> {
     crate::atomic::write_atomic(path, |w| match format {
         Format::Wav => wav::write_wav(w, record),
         Format::Csv => csv::write_csv(w, record),
-        _ => Err(std::io::Error::other("unreachable format")),
+        Format::Mcap => mcap_write::write_mcap(w, record),
+        Format::Mat => Err(std::io::Error::other("MAT is read only")),
     })?;
     Ok(())
 }

@@ -83,11 +83,7 @@ pub fn open_stream(
             opts,
             source_name,
         )?),
-        StreamFormat::Mcap => {
-            return Err(ReadError::UnsupportedFormat {
-                path: PathBuf::from(source_name),
-            })
-        }
+        StreamFormat::Mcap => Box::new(super::mcap::McapSource::new(reader, opts, source_name)?),
     })
 }
 
