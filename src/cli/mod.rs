@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod convert;
 pub mod input;
 
 /// Condition monitoring and diagnostics of ball-screw feed systems.
@@ -22,6 +23,8 @@ pub struct Cli {
 enum Command {
     /// Print the version of the engine and of its file formats.
     Version,
+    /// Convert a recording between MCAP, WAV and CSV (or from MAT), bit-exact.
+    Convert(convert::Args),
 }
 
 /// An error that is the engine's fault, not the input's: exit status 3.
@@ -73,5 +76,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
             Ok(())
         }
+        Command::Convert(args) => convert::run(&args),
     }
 }

@@ -1,0 +1,53 @@
+//! `feeddiag convert IN OUT`: between MCAP, WAV and CSV (and from MAT), every sample bit
+//! for bit.
+//!
+//! The output format follows OUT's extension (`.mcap`, `.wav`, `.csv`); the input is read
+//! with the shared input flags (`--channel`, `--fs`, `--topic`, `--field`). Reader
+//! warnings go to stderr; `--json` prints one summary document on stdout. The output is
+//! written atomically: a failed conversion leaves no file.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use super::input::InputArgs;
+use crate::io::{read_record, write_record};
+
+/// Arguments of `feeddiag convert`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// The input recording and how to read it.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The output file; its extension (.mcap, .wav, .csv) picks the format.
+    pub output: PathBuf,
+    /// Print a JSON summary (samples, rate, channel, warnings) on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run the conversion.
+///
+/// # Errors
+/// Unreadable input or unwritable output (exit status 2).
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let record = read_record(&args.input.file, &args.input.read_options())?;
+    for w in &record.meta.warnings {
+        eprintln!("warning: {w}");
+    }
+    write_record(&args.output, &record)
+        .with_context(|| format!("converting '{}'", args.input.file.display()))?;
+    if args.json {
+        let summary = serde_json::json!({
+            "input": args.input.file.display().to_string(),
+            "output": args.output.display().to_string(),
+            "samples": record.len(),
+            "sample_rate_hz": record.meta.sample_rate_hz,
+            "channel": record.meta.channel,
+            "units": record.meta.units.symbol(),
+            "warnings": record.meta.warnings,
+        });
+        println!("{summary}");
+    }
+    Ok(())
+}
