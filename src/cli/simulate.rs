@@ -19,7 +19,8 @@ pub struct Args {
     problem: ProblemArgs,
     #[command(flatten)]
     solver: SolverArgs,
-    /// Output file (.csv): t, x of Eq 33 and q1, q2, q3.
+    /// Output file; its extension picks the format: .csv (t, x of Eq 33, q1, q2, q3 and
+    /// more columns on request), .wav or .mcap (the output quantity with its metadata).
     #[arg(short, long, value_name = "FILE")]
     output_file: Option<PathBuf>,
     /// Add the nut's velocity and acceleration columns to the CSV.
@@ -126,14 +127,22 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         crate::noise::add_noise(&mut out_signal, snr, a.seed);
     }
     if let Some(path) = &a.output_file {
-        write_csv(
-            path,
-            &traj,
-            a.kinematics,
-            quantity,
-            &out_signal,
-            a.noise_snr.is_some(),
-        )?;
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        if ext == "csv" {
+            let noisy = a.noise_snr.is_some();
+            write_csv(path, &traj, a.kinematics, quantity, &out_signal, noisy)?;
+        } else {
+            // WAV and MCAP carry one channel: the output quantity, with its metadata.
+            let mut rec = traj
+                .record(&problem, quantity)
+                .ok_or_else(|| super::Internal("output quantity was not computed".into()))?;
+            rec.samples.clone_from(&out_signal);
+            crate::io::write_record(path, &rec)?;
+        }
     }
     let x = time_summary(traj.x());
     let out = time_summary(&out_signal);
@@ -191,17 +200,6 @@ fn write_csv(
     out_signal: &[f64],
     noisy: bool,
 ) -> anyhow::Result<()> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    if ext != "csv" {
-        anyhow::bail!(
-            "output '{}': unsupported extension '.{ext}' for simulate (expected .csv)",
-            path.display()
-        );
-    }
     write_atomic(path, |w| {
         write!(w, "t_s,x_m,q1_m,q2_m,q3_m")?;
         if kinematics {
