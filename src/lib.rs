@@ -16,6 +16,9 @@
 
 pub mod atomic;
 pub mod cli;
+pub mod diagnose;
+pub mod features;
 pub mod io;
 pub mod machine;
 pub mod record;
+pub mod signal;

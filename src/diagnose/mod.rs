@@ -1,0 +1,5 @@
+//! Diagnosis of bearing faults from vibration records.
+//!
+//! [`bearing`] decides from the envelope spectrum alone, without a signature library.
+
+pub mod bearing;

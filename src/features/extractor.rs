@@ -1,0 +1,537 @@
+//! The feature extractor: every feature of a window, planned once per stream.
+//!
+//! Pipeline for a window `x` of `n` samples at `fs` Hz:
+//! 1. time features of `x` ([`TimeFeatures`]), in the record's units;
+//! 2. optionally cepstral pre-whitening of `x` ([`crate::signal::PrewhitenPlan`]);
+//! 3. the demodulation band: Antoni's fast kurtogram of the (whitened) signal, restricted
+//!    to bands wide enough to carry the fault harmonics, or the full band, or a fixed one;
+//! 4. the squared-envelope spectrum (SES) of that band ([`crate::signal::EnvelopePlan`]);
+//! 5. for a known bearing and shaft speed, [`LineMetric`]s of the first `H` harmonics of
+//!    BPFO, BPFI, BSF, 2×BSF and FTF within the slip tolerance, with shaft sidebands for
+//!    BPFI.
+//!
+//! Assumptions, stated: the window is uniformly sampled, finite, and at least
+//! [`MIN_SPECTRAL_LEN`] samples; the shaft speed is constant over the window (within the
+//! slip tolerance); the SES resolves lines `fs/n` apart, so the window should span many
+//! periods of the slowest fault frequency of interest (a 1 s window at BPFO 14 Hz holds 14).
+//! Any sample rate works: nothing is tied to 12 kHz or 48 kHz.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use super::bands::{line_metric, LineMetric};
+use super::series::{FaultSeries, HarmonicMetric, SeriesMetrics};
+use super::time::TimeFeatures;
+use super::vector::{FeatureSchema, FeatureVector};
+use super::FeatureError;
+use crate::machine::geometry::{BearingGeometry, FaultFrequencies};
+use crate::record::{Record, Units};
+use crate::signal::envelope::EnvelopeKind;
+use crate::signal::kurtogram::{Kurtogram, KurtogramPlan};
+use crate::signal::{Band, EnvelopePlan, PrewhitenPlan};
+
+/// Fewest samples a window may have for the spectral features.
+pub const MIN_SPECTRAL_LEN: usize = 64;
+
+/// How the demodulation band of the envelope analysis is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum BandChoice {
+    /// The band of largest spectral kurtosis in the fast kurtogram (Antoni 2007),
+    /// among bands at least `(H + 1) ×` the highest fault fundamental wide.
+    #[default]
+    Kurtogram,
+    /// The whole band `0..fs/2` (the usual choice after pre-whitening).
+    Full,
+    /// A given band, Hz.
+    Fixed {
+        /// Lower edge, Hz.
+        low_hz: f64,
+        /// Upper edge, Hz.
+        high_hz: f64,
+    },
+}
+
+/// What to compute. `Default` is the configuration the diagnosis uses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct FeatureConfig {
+    /// Bearing whose fault frequencies are measured; `None` gives time features and the
+    /// band only. Default `None`.
+    pub bearing: Option<BearingGeometry>,
+    /// Shaft speed, Hz; overrides the record's `shaft_speed_hz`. Default `None`.
+    pub shaft_speed_hz: Option<f64>,
+    /// Harmonics of each fault frequency, 1 to 10. Default 3.
+    pub harmonics: u32,
+    /// Relative slip tolerance of the line search, 0 to 0.1. Default 0.02 (±2 %).
+    pub slip_tolerance: f64,
+    /// How to choose the demodulation band. Default [`BandChoice::Kurtogram`].
+    pub band: BandChoice,
+    /// Deepest whole kurtogram level, 0 to 10. Default 6.
+    pub kurtogram_max_level: usize,
+    /// Cepstral pre-whitening before the kurtogram and the envelope. Default `false`:
+    /// whitening discards amplitudes (the envelope features become dimensionless) and,
+    /// on a noise-free simulation, lifts round-off to unit level. The diagnosis turns it
+    /// on for measured records ([`crate::diagnose::bearing`]).
+    pub prewhiten: bool,
+    /// Squared envelope (default) or envelope magnitude.
+    pub envelope: EnvelopeKind,
+}
+
+impl Default for FeatureConfig {
+    fn default() -> Self {
+        FeatureConfig {
+            bearing: None,
+            shaft_speed_hz: None,
+            harmonics: 3,
+            slip_tolerance: 0.02,
+            band: BandChoice::Kurtogram,
+            kurtogram_max_level: 6,
+            prewhiten: false,
+            envelope: EnvelopeKind::Squared,
+        }
+    }
+}
+
+impl FeatureConfig {
+    fn validate(&self, sample_rate_hz: f64) -> Result<(), FeatureError> {
+        let bad = |what, got: f64, expected| {
+            Err(FeatureError::BadConfig {
+                what,
+                got,
+                expected,
+            })
+        };
+        if !(1..=10).contains(&self.harmonics) {
+            return bad("harmonics", f64::from(self.harmonics), "1 to 10");
+        }
+        if !(0.0..=0.1).contains(&self.slip_tolerance) {
+            return bad("slip_tolerance", self.slip_tolerance, "0 to 0.1");
+        }
+        if self.kurtogram_max_level > 10 {
+            return bad(
+                "kurtogram_max_level",
+                self.kurtogram_max_level as f64,
+                "0 to 10",
+            );
+        }
+        if let Some(s) = self.shaft_speed_hz {
+            if !(s.is_finite() && s > 0.0) {
+                return bad("shaft_speed_hz", s, "a finite speed > 0 Hz");
+            }
+        }
+        if let Some(g) = &self.bearing {
+            let r = g.ratio();
+            if g.rolling_elements == 0 || !(r.is_finite() && r > 0.0 && r < 1.0) {
+                return bad(
+                    "bearing d·cosα/D",
+                    r,
+                    "0 < ratio < 1 and at least one element",
+                );
+            }
+        }
+        if let BandChoice::Fixed { low_hz, high_hz } = self.band {
+            if !(low_hz >= 0.0 && high_hz > low_hz && high_hz <= 0.5 * sample_rate_hz) {
+                return bad("band high_hz", high_hz, "0 <= low < high <= fs/2");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Everything one window gave, kept for diagnosis and plots.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Analysis {
+    /// Time features of the raw window.
+    pub time: TimeFeatures,
+    /// Shaft speed used, Hz.
+    pub shaft_speed_hz: Option<f64>,
+    /// Fault frequencies at that speed, Hz.
+    pub fault_frequencies: Option<FaultFrequencies>,
+    /// Whether the envelope was taken of the pre-whitened signal.
+    pub prewhitened: bool,
+    /// The demodulation band, Hz.
+    pub band: Band,
+    /// How it was chosen: `kurtogram`, `full` or `fixed`.
+    pub band_source: &'static str,
+    /// The kurtogram, when it chose the band.
+    pub kurtogram: Option<Kurtogram>,
+    /// Bin spacing of the envelope spectrum, Hz.
+    pub envelope_resolution_hz: f64,
+    /// The (squared) envelope spectrum, bins `0..=n/2`.
+    #[serde(skip)]
+    pub envelope_spectrum: Vec<f64>,
+    /// Metrics of each fault series (empty without a bearing).
+    pub series: Vec<SeriesMetrics>,
+}
+
+/// All features of windows of one length and rate; built once per stream.
+pub struct FeatureExtractor {
+    config: FeatureConfig,
+    n: usize,
+    sample_rate_hz: f64,
+    schema: Arc<FeatureSchema>,
+    prewhiten: Option<PrewhitenPlan>,
+    kurtogram: Option<KurtogramPlan>,
+    envelope: EnvelopePlan,
+    scratch: Vec<f64>,
+    analysis: Analysis,
+}
+
+impl std::fmt::Debug for FeatureExtractor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FeatureExtractor")
+            .field("n", &self.n)
+            .field("sample_rate_hz", &self.sample_rate_hz)
+            .field("features", &self.schema.len())
+            .finish()
+    }
+}
+
+impl FeatureExtractor {
+    /// Plan for windows of `len` samples at `sample_rate_hz` whose samples are in `units`.
+    ///
+    /// # Errors
+    /// [`FeatureError::TooShort`] below [`MIN_SPECTRAL_LEN`] samples,
+    /// [`FeatureError::BadConfig`] for a setting out of range, and signal-layer errors for
+    /// a bad rate.
+    pub fn new(
+        config: FeatureConfig,
+        sample_rate_hz: f64,
+        len: usize,
+        units: &Units,
+    ) -> Result<Self, FeatureError> {
+        crate::signal::error_check_rate(sample_rate_hz)?;
+        if len < MIN_SPECTRAL_LEN {
+            return Err(FeatureError::TooShort {
+                min: MIN_SPECTRAL_LEN,
+                got: len,
+            });
+        }
+        config.validate(sample_rate_hz)?;
+        let prewhiten = if config.prewhiten {
+            Some(PrewhitenPlan::new(len)?)
+        } else {
+            None
+        };
+        let kurtogram = match config.band {
+            BandChoice::Kurtogram => Some(KurtogramPlan::new(
+                len,
+                sample_rate_hz,
+                config.kurtogram_max_level,
+            )?),
+            _ => None,
+        };
+        let envelope = EnvelopePlan::new(len, sample_rate_hz)?;
+        let schema = Arc::new(build_schema(&config, units));
+        let series = if config.bearing.is_some() {
+            FaultSeries::ALL
+                .iter()
+                .map(|&s| SeriesMetrics {
+                    series: s,
+                    base_hz: f64::NAN,
+                    harmonics: vec![None; config.harmonics as usize],
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let analysis = Analysis {
+            time: TimeFeatures::compute(&[0.0]).map_err(|_| FeatureError::Empty)?,
+            shaft_speed_hz: None,
+            fault_frequencies: None,
+            prewhitened: config.prewhiten,
+            band: Band::new(0.0, 0.5 * sample_rate_hz),
+            band_source: "full",
+            kurtogram: None,
+            envelope_resolution_hz: envelope.resolution_hz(),
+            envelope_spectrum: vec![0.0; len / 2 + 1],
+            series,
+        };
+        Ok(FeatureExtractor {
+            n: len,
+            sample_rate_hz,
+            schema,
+            prewhiten,
+            kurtogram,
+            envelope,
+            scratch: Vec::with_capacity(len / 2 + 1),
+            analysis,
+            config,
+        })
+    }
+
+    /// Plan for windows as long as `record`, at its rate and in its units.
+    ///
+    /// # Errors
+    /// As [`FeatureExtractor::new`].
+    pub fn for_record(config: FeatureConfig, record: &Record) -> Result<Self, FeatureError> {
+        Self::new(
+            config,
+            record.meta.sample_rate_hz,
+            record.len(),
+            &record.meta.units,
+        )
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FeatureConfig {
+        &self.config
+    }
+
+    /// Names and units of the features, shared by every vector this extractor fills.
+    pub fn schema(&self) -> &Arc<FeatureSchema> {
+        &self.schema
+    }
+
+    /// Window length, samples.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Always false.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Analyse a record of the planned length and rate. The shaft speed is the config's
+    /// if set, else the record's.
+    ///
+    /// # Errors
+    /// [`FeatureError::PlanMismatch`] for another length or rate; as
+    /// [`FeatureExtractor::analyse_samples`].
+    pub fn analyse(&mut self, record: &Record) -> Result<&Analysis, FeatureError> {
+        let rate = record.meta.sample_rate_hz;
+        if (rate - self.sample_rate_hz).abs() > 1e-9 * self.sample_rate_hz {
+            return Err(FeatureError::PlanMismatch {
+                what: "sample rate (Hz)",
+                expected: self.sample_rate_hz,
+                got: rate,
+            });
+        }
+        self.analyse_samples(&record.samples, record.meta.shaft_speed_hz)
+    }
+
+    /// Analyse one window of samples; `shaft_speed_hz` is used unless the config sets one.
+    ///
+    /// # Errors
+    /// [`FeatureError::PlanMismatch`] for another length, [`FeatureError::NonFinite`] for
+    /// a NaN or infinite sample, [`FeatureError::MissingShaftSpeed`] when a bearing is
+    /// configured but no speed is known, [`FeatureError::BadConfig`] for a speed that is
+    /// not finite and positive.
+    pub fn analyse_samples(
+        &mut self,
+        x: &[f64],
+        shaft_speed_hz: Option<f64>,
+    ) -> Result<&Analysis, FeatureError> {
+        if x.len() != self.n {
+            return Err(FeatureError::PlanMismatch {
+                what: "window length (samples)",
+                expected: self.n as f64,
+                got: x.len() as f64,
+            });
+        }
+        let a = &mut self.analysis;
+        a.time = TimeFeatures::compute(x)?;
+        let speed = self.config.shaft_speed_hz.or(shaft_speed_hz);
+        let faults = match (&self.config.bearing, speed) {
+            (Some(_), None) => return Err(FeatureError::MissingShaftSpeed),
+            (Some(g), Some(s)) => {
+                if !(s.is_finite() && s > 0.0) {
+                    return Err(FeatureError::BadConfig {
+                        what: "shaft speed (Hz)",
+                        got: s,
+                        expected: "a finite speed > 0",
+                    });
+                }
+                Some(g.fault_frequencies(s))
+            }
+            (None, _) => None,
+        };
+        a.shaft_speed_hz = speed;
+        a.fault_frequencies = faults;
+
+        let signal: &[f64] = match &mut self.prewhiten {
+            Some(p) => p.process(x)?,
+            None => x,
+        };
+        let h = f64::from(self.config.harmonics);
+        let min_bw = faults.map_or(0.0, |f| {
+            let top = f.bpfo_hz.max(f.bpfi_hz + f.shaft_hz).max(2.0 * f.bsf_hz);
+            (h + 1.0) * top
+        });
+        let nyquist = 0.5 * self.sample_rate_hz;
+        let (band, source) = match (self.config.band, &mut self.kurtogram) {
+            (BandChoice::Kurtogram, Some(k)) => {
+                let kg = k.process_limited(signal, min_bw)?;
+                match &mut a.kurtogram {
+                    Some(old) => old.clone_from(kg),
+                    None => a.kurtogram = Some(kg.clone()),
+                }
+                (kg.best_band, "kurtogram")
+            }
+            (BandChoice::Fixed { low_hz, high_hz }, _) => (Band::new(low_hz, high_hz), "fixed"),
+            _ => (Band::new(0.0, nyquist), "full"),
+        };
+        a.band = band;
+        a.band_source = source;
+        let ses = self.envelope.spectrum(signal, band, self.config.envelope)?;
+        a.envelope_spectrum.copy_from_slice(ses);
+        let df = a.envelope_resolution_hz;
+        let tol = self.config.slip_tolerance;
+        if let Some(f) = faults {
+            for sm in &mut a.series {
+                sm.base_hz = sm.series.base_hz(&f);
+                for (i, slot) in sm.harmonics.iter_mut().enumerate() {
+                    let order = i as u32 + 1;
+                    let target = f64::from(order) * sm.base_hz;
+                    *slot = line_metric(ses, df, target, tol, &mut self.scratch).map(|line| {
+                        let sideband_db = sm
+                            .series
+                            .has_shaft_sidebands()
+                            .then(|| sideband(ses, df, &line, f.shaft_hz, tol, &mut self.scratch));
+                        HarmonicMetric {
+                            order,
+                            line,
+                            sideband_db: sideband_db.flatten(),
+                        }
+                    });
+                }
+            }
+        }
+        Ok(&self.analysis)
+    }
+
+    /// The last analysis.
+    pub fn last_analysis(&self) -> &Analysis {
+        &self.analysis
+    }
+
+    /// Write the features of the last analysis into `out` (which must have been made
+    /// from this extractor's schema; otherwise it is replaced by one that has).
+    pub fn fill(&self, out: &mut FeatureVector) {
+        if !Arc::ptr_eq(out.schema(), &self.schema) {
+            *out = FeatureVector::new(Arc::clone(&self.schema));
+        }
+        let a = &self.analysis;
+        let v = out.values_mut();
+        let mut i = 0;
+        let mut push = |x: f64| {
+            v[i] = x;
+            i += 1;
+        };
+        a.time.values().iter().for_each(|&x| push(x));
+        push(a.band.low_hz);
+        push(a.band.high_hz);
+        let (sk, level) = a
+            .kurtogram
+            .as_ref()
+            .filter(|_| a.band_source == "kurtogram")
+            .map_or((f64::NAN, f64::NAN), |k| (k.best_sk, k.best_level));
+        push(sk);
+        push(level);
+        if self.config.bearing.is_some() {
+            let f = a.fault_frequencies;
+            push(f.map_or(f64::NAN, |f| f.shaft_hz));
+            for s in FaultSeries::ALL {
+                push(f.map_or(f64::NAN, |f| s.base_hz(&f)));
+            }
+            for sm in &a.series {
+                for hm in &sm.harmonics {
+                    let l = hm.as_ref().map(|h| h.line);
+                    push(l.map_or(f64::NAN, |l| l.peak_hz));
+                    push(l.map_or(f64::NAN, |l| l.peak_amplitude));
+                    push(l.map_or(f64::NAN, |l| l.band_energy));
+                    push(l.map_or(f64::NAN, |l| l.db_above_floor));
+                    if sm.series.has_shaft_sidebands() {
+                        push(hm.and_then(|h| h.sideband_db).unwrap_or(f64::NAN));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Analyse `record` and return its features.
+    ///
+    /// # Errors
+    /// As [`FeatureExtractor::analyse`].
+    pub fn extract(&mut self, record: &Record) -> Result<FeatureVector, FeatureError> {
+        self.analyse(record)?;
+        let mut out = FeatureVector::new(Arc::clone(&self.schema));
+        self.fill(&mut out);
+        Ok(out)
+    }
+}
+
+fn sideband(
+    ses: &[f64],
+    df: f64,
+    line: &LineMetric,
+    shaft_hz: f64,
+    tol: f64,
+    scratch: &mut Vec<f64>,
+) -> Option<f64> {
+    // The sidebands ride on the line actually found; search them as tightly as the line.
+    let width = tol * line.target_hz;
+    [line.peak_hz - shaft_hz, line.peak_hz + shaft_hz]
+        .into_iter()
+        .filter(|&c| c > 0.0)
+        .filter_map(|c| line_metric(ses, df, c, width / c, scratch))
+        .map(|m| m.db_above_floor)
+        .reduce(f64::max)
+}
+
+fn build_schema(config: &FeatureConfig, units: &Units) -> FeatureSchema {
+    let unit = units.symbol().to_string();
+    let mut names = Vec::new();
+    let mut us = Vec::new();
+    let mut add = |n: String, u: &str| {
+        names.push(n);
+        us.push(u.to_string());
+    };
+    for (name, dim) in TimeFeatures::NAMES.iter().zip(TimeFeatures::DIMENSIONAL) {
+        add(name.to_string(), if dim { &unit } else { "1" });
+    }
+    add("band_low_hz".into(), "Hz");
+    add("band_high_hz".into(), "Hz");
+    add("band_sk".into(), "1");
+    add("band_level".into(), "1");
+    if config.bearing.is_some() {
+        let env_unit = match (config.prewhiten, config.envelope) {
+            (true, _) => "1".to_string(),
+            (false, EnvelopeKind::Squared) => format!("{unit}^2"),
+            (false, EnvelopeKind::Magnitude) => unit.clone(),
+        };
+        let energy_unit = if env_unit == "1" {
+            "1".to_string()
+        } else {
+            format!("({env_unit})^2")
+        };
+        add("shaft_hz".into(), "Hz");
+        for s in FaultSeries::ALL {
+            add(format!("{}_hz", s.key()), "Hz");
+        }
+        for s in FaultSeries::ALL {
+            for h in 1..=config.harmonics {
+                let p = format!("env_{}_h{h}", s.key());
+                add(format!("{p}_hz"), "Hz");
+                add(format!("{p}_amp"), &env_unit);
+                add(format!("{p}_energy"), &energy_unit);
+                add(format!("{p}_db"), "dB");
+                if s.has_shaft_sidebands() {
+                    add(format!("{p}_sb_db"), "dB");
+                }
+            }
+        }
+    }
+    FeatureSchema { names, units: us }
+}
+
+/// Features of a whole record in one call (plans an extractor for its length).
+///
+/// # Errors
+/// As [`FeatureExtractor::new`] and [`FeatureExtractor::analyse`].
+pub fn extract(record: &Record, config: &FeatureConfig) -> Result<FeatureVector, FeatureError> {
+    FeatureExtractor::for_record(config.clone(), record)?.extract(record)
+}

@@ -1,0 +1,18 @@
+//! Features of a vibration record: time-domain statistics, and envelope-spectrum metrics
+//! at the bearing's fault frequencies, gathered into a [`FeatureVector`].
+//!
+//! Simulated and measured records go through the very same code ([`FeatureExtractor`]),
+//! so a signature-library entry and a diagnosed window are comparable by construction.
+
+pub mod bands;
+mod error;
+pub mod extractor;
+pub mod series;
+pub mod time;
+pub mod vector;
+
+pub use error::FeatureError;
+pub use extractor::{extract, Analysis, BandChoice, FeatureConfig, FeatureExtractor};
+pub use series::{FaultSeries, HarmonicMetric, SeriesMetrics};
+pub use time::TimeFeatures;
+pub use vector::{Feature, FeatureSchema, FeatureVector};
