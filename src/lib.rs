@@ -17,11 +17,14 @@
 pub mod atomic;
 pub mod cli;
 pub mod defect;
+pub mod diagnose;
+pub mod features;
 pub mod io;
 pub mod machine;
 pub mod model;
 pub mod noise;
 pub mod numeric;
 pub mod record;
+pub mod signal;
 pub mod simulate;
 pub mod solve;

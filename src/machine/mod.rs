@@ -9,6 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+pub mod catalogue;
 pub mod derived;
 pub mod geometry;
 pub mod hertz;
