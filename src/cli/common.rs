@@ -222,6 +222,7 @@ impl ProblemArgs {
                 motor_speed_rad_s: self.speed.rad_s(16.0),
                 excitation_hz: self.freq_hz,
                 force_n: self.force_n,
+                ..OperatingPoint::default()
             },
         };
         problem.validate_operating()?;

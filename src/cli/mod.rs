@@ -12,7 +12,10 @@ pub mod common;
 pub mod convert;
 pub mod input;
 mod machine;
+mod plot;
+mod progress;
 mod simulate;
+mod sweep;
 
 /// Condition monitoring and diagnostics of ball-screw feed systems.
 #[derive(Debug, Parser)]
@@ -30,6 +33,9 @@ enum Command {
     Machine(machine::Args),
     /// Simulate one time response of the feed-system model.
     Simulate(simulate::Args),
+    /// Amplitude–frequency curves (up, down or both), their resonances, and parameter
+    /// studies.
+    Sweep(sweep::Args),
     /// Print the version of the engine.
     Version,
     /// Convert a recording between MCAP, WAV and CSV (or from MAT), bit-exact.
@@ -83,6 +89,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Machine(a) => machine::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Sweep(a) => sweep::run(&a),
         Command::Version => {
             println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
             Ok(())

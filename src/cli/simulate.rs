@@ -8,6 +8,7 @@ use serde::Serialize;
 use super::common::{print_json, ProblemArgs, SolverArgs};
 use crate::atomic::write_atomic;
 use crate::defect::Defect;
+use crate::features::time::TimeFeatures;
 use crate::model::OperatingPoint;
 use crate::simulate::{simulate, Quantity, SimulationSpec, Trajectory};
 use crate::solve::SolverStats;
@@ -38,44 +39,6 @@ pub struct Args {
     json: bool,
 }
 
-/// Time features of a signal over the output window. Eq 31 (RMS about the mean) and
-/// Eq 32 (PtP).
-#[derive(Debug, Serialize)]
-struct TimeSummary {
-    mean: f64,
-    rms: f64,
-    ptp: f64,
-    peak: f64,
-    crest_factor: f64,
-    kurtosis: f64,
-}
-
-fn time_summary(x: &[f64]) -> TimeSummary {
-    let n = x.len() as f64;
-    let mean = x.iter().sum::<f64>() / n;
-    let (mut m2, mut m4) = (0.0, 0.0);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for &v in x {
-        let d = v - mean;
-        m2 += d * d;
-        m4 += d * d * d * d;
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    m2 /= n;
-    m4 /= n;
-    let rms = m2.sqrt();
-    let peak = (hi - mean).abs().max((lo - mean).abs());
-    TimeSummary {
-        mean,
-        rms,
-        ptp: (hi - lo).abs(),
-        peak,
-        crest_factor: if rms > 0.0 { peak / rms } else { 0.0 },
-        kurtosis: if m2 > 0.0 { m4 / (m2 * m2) } else { 0.0 },
-    }
-}
-
 #[derive(Serialize)]
 struct Summary<'a> {
     machine: &'a str,
@@ -95,7 +58,7 @@ struct Summary<'a> {
     peak_m: f64,
     crest_factor: f64,
     kurtosis: f64,
-    output_features: TimeSummary,
+    output_features: TimeFeatures,
     rhs_evaluations: u64,
     solver: SolverStats,
     final_time_s: f64,
@@ -144,8 +107,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             crate::io::write_record(path, &rec)?;
         }
     }
-    let x = time_summary(traj.x());
-    let out = time_summary(&out_signal);
+    let x = TimeFeatures::compute(traj.x())?;
+    let out = TimeFeatures::compute(&out_signal)?;
     let bpfo = problem
         .machine
         .bearing_geometry()
@@ -238,21 +201,5 @@ fn output_column(q: Quantity, noisy: bool) -> String {
         format!("{base}_noisy")
     } else {
         format!("{base}_out")
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sine_time_summary() {
-        let x: Vec<f64> = (0..10_000)
-            .map(|k| (2.0 * std::f64::consts::PI * k as f64 / 100.0).sin())
-            .collect();
-        let s = time_summary(&x);
-        assert!((s.rms - 0.5f64.sqrt()).abs() < 1e-9);
-        assert!((s.kurtosis - 1.5).abs() < 1e-9);
-        assert!((s.crest_factor - 2f64.sqrt()).abs() < 1e-6);
     }
 }

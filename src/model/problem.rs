@@ -17,6 +17,14 @@ pub struct OperatingPoint {
     pub excitation_hz: f64,
     /// Excitation amplitude F0, N.
     pub force_n: f64,
+    /// Phase φ of the excitation F0·sin(2πft + φ), rad (0 in the paper). A stepped sweep
+    /// sets it so that the force is continuous from one frequency to the next.
+    #[serde(default)]
+    pub excitation_phase_rad: f64,
+    /// Time at which the nut is at X0, s (0 in the paper): X(t) = X0 + V·(t − t_X0). A
+    /// sweep restarts the nut at X0 at each point while time runs on.
+    #[serde(default)]
+    pub nut_start_time_s: f64,
 }
 
 impl Default for OperatingPoint {
@@ -26,6 +34,8 @@ impl Default for OperatingPoint {
             motor_speed_rad_s: 16.0,
             excitation_hz: 120.0,
             force_n: 50.0,
+            excitation_phase_rad: 0.0,
+            nut_start_time_s: 0.0,
         }
     }
 }
@@ -132,10 +142,22 @@ impl Problem {
                 expected: "a force of at most 1e6 N in magnitude",
             });
         }
+        for (field, v) in [
+            ("excitation phase (rad)", op.excitation_phase_rad),
+            ("nut start time (s)", op.nut_start_time_s),
+        ] {
+            if !v.is_finite() {
+                return Err(ProblemError::OutOfRange {
+                    field,
+                    value: v,
+                    expected: "a finite value",
+                });
+            }
+        }
         Ok(())
     }
 
-    /// Check that the nut stays on the screw from t = 0 to `end_s`.
+    /// Check that the nut stays on the screw from its start to `end_s`.
     ///
     /// # Errors
     /// [`ProblemError::NutPastEnd`].
@@ -144,14 +166,15 @@ impl Problem {
             .machine
             .feed_speed_m_s(self.operating.motor_speed_rad_s);
         let s = &self.machine.screw;
-        let reach = s.nut_start_m + v * end_s;
+        let travel_s = end_s - self.operating.nut_start_time_s;
+        let reach = s.nut_start_m + v * travel_s;
         if reach > s.length_m {
             return Err(ProblemError::NutPastEnd {
                 start_m: s.nut_start_m,
                 feed_m_s: v,
                 length_m: s.length_m,
                 limit_s: (s.length_m - s.nut_start_m) / v,
-                requested_s: end_s,
+                requested_s: travel_s,
             });
         }
         Ok(())

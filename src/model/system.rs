@@ -51,9 +51,11 @@ pub struct FeedSystem {
     x_n0: f64,
     screw_k_len: f64,
     x0: f64,
+    t_x0: f64,
     feed: f64,
     f0: f64,
     w_exc: f64,
+    phase: f64,
     pitch: f64,
     defects: Vec<MovingDefect>,
     /// Derived constants the system was built from.
@@ -127,19 +129,21 @@ impl FeedSystem {
             x_n0: d.x_n0_m,
             screw_k_len: d.screw_stiffness_length_n,
             x0: m.screw.nut_start_m,
+            t_x0: op.nut_start_time_s,
             feed: m.feed_speed_m_s(op.motor_speed_rad_s),
             f0: op.force_n,
             w_exc: 2.0 * std::f64::consts::PI * op.excitation_hz,
+            phase: op.excitation_phase_rad,
             pitch,
             defects,
             derived: d,
         })
     }
 
-    /// Nut position X(t) = X0 + ω_n·P·t/(2π), m (Eq 26).
+    /// Nut position X(t) = X0 + ω_n·P·(t − t_X0)/(2π), m (Eq 26; t_X0 = 0 in the paper).
     #[inline]
     pub fn nut_position(&self, t: f64) -> f64 {
-        self.x0 + self.feed * t
+        self.x0 + self.feed * (t - self.t_x0)
     }
 
     /// K_s(t) of Eq 26, N/m.
@@ -148,10 +152,10 @@ impl FeedSystem {
         self.screw_k_len / self.nut_position(t)
     }
 
-    /// Excitation F(t) = F0·sin(2πft), N.
+    /// Excitation F(t) = F0·sin(2πft + φ), N (φ = 0 in the paper).
     #[inline]
     pub fn excitation(&self, t: f64) -> f64 {
-        self.f0 * (self.w_exc * t).sin()
+        self.f0 * (self.w_exc * t + self.phase).sin()
     }
 
     /// Call `f(ball, drop)` for every ball inside defect `d`: the piece of the profile is

@@ -1,0 +1,323 @@
+//! `feeddiag sweep`: amplitude–frequency curves, their resonances, and parameter studies.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context as _};
+use serde::Serialize;
+
+use super::common::{print_json, ProblemArgs};
+use crate::atomic::write_atomic;
+use crate::defect::Shape;
+use crate::model::Problem;
+use crate::response::{study, Directions, Study, SweepPoint, SweepSpec, WindowRule};
+use crate::solve::Method;
+
+/// Arguments of `feeddiag sweep`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    problem: ProblemArgs,
+    /// First excitation frequency, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    from: f64,
+    /// Last excitation frequency, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 400.0)]
+    to: f64,
+    /// Frequency step, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+    step: f64,
+    /// up, down or both (continuation from point to point; both reports hysteresis).
+    #[arg(long, default_value = "up")]
+    direction: String,
+    /// A stated measurement window, s (default: whole periods of BPFO and the excitation,
+    /// at least --min-window).
+    #[arg(long, value_name = "S")]
+    window: Option<f64>,
+    /// Shortest automatic window, s.
+    #[arg(long, value_name = "S", default_value_t = 0.1)]
+    min_window: f64,
+    /// Successive windows agree when RMS and PtP differ by less than this fraction.
+    #[arg(long, default_value_t = 0.01)]
+    settle_tol: f64,
+    /// Windows per frequency before a point is reported as not settled.
+    #[arg(long, default_value_t = 8)]
+    max_windows: usize,
+    /// Sample rate of the simulated windows, Hz.
+    #[arg(long = "fs", value_name = "HZ", default_value_t = 10_000.0)]
+    fs_hz: f64,
+    /// Relative tolerance of the adaptive integrator.
+    #[arg(long, default_value_t = 1e-6)]
+    rtol: f64,
+    /// Skip the healthy reference curve (no fault-induced typing).
+    #[arg(long)]
+    no_healthy: bool,
+    /// Parameter study: NAME=V1,V2,... with NAME one of depth, length, width (mm), shape,
+    /// speed (rad/s), force (N). One curve per value, in parallel.
+    #[arg(long, value_name = "NAME=VALUES")]
+    vary: Option<String>,
+    /// CSV of every curve.
+    #[arg(short, long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// SVG plot: the curve(s) with resonances marked; a heat map for a speed study.
+    #[arg(long, value_name = "FILE")]
+    plot: Option<PathBuf>,
+    /// Logarithmic amplitude axis in the plot.
+    #[arg(long)]
+    log: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Print one JSON document.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One curve of a study: a parameter value and what the sweep found.
+#[derive(Debug, Serialize)]
+pub struct Curve {
+    /// Varied parameter (or `none`).
+    pub parameter: String,
+    /// Its value as given.
+    pub value: String,
+    /// The sweep.
+    #[serde(flatten)]
+    pub study: Study,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    machine: &'a str,
+    problem: &'a Problem,
+    sweep: &'a SweepSpec,
+    direction: Directions,
+    #[serde(flatten)]
+    study: &'a Study,
+}
+
+#[derive(Serialize)]
+struct FamilyReport<'a> {
+    machine: &'a str,
+    problem: &'a Problem,
+    sweep: &'a SweepSpec,
+    direction: Directions,
+    parameter: &'a str,
+    curves: &'a [Curve],
+}
+
+fn directions(s: &str) -> anyhow::Result<Directions> {
+    Ok(match s {
+        "up" => Directions::Up,
+        "down" => Directions::Down,
+        "both" => Directions::Both,
+        o => bail!("--direction {o}: expected up, down or both"),
+    })
+}
+
+/// Apply `name = value` to a problem.
+fn apply(p: &mut Problem, name: &str, value: &str) -> anyhow::Result<()> {
+    let num = || {
+        value
+            .trim()
+            .parse::<f64>()
+            .with_context(|| format!("--vary {name}: '{value}' is not a number"))
+    };
+    let defect = |p: &mut Problem| -> anyhow::Result<()> {
+        if p.defects.is_empty() {
+            bail!("--vary {name}: the problem has no defect (give --shape)");
+        }
+        Ok(())
+    };
+    match name {
+        "depth" => {
+            defect(p)?;
+            p.defects[0].depth_mm = num()?;
+        }
+        "length" => {
+            defect(p)?;
+            p.defects[0].length_mm = num()?;
+        }
+        "width" => {
+            defect(p)?;
+            p.defects[0].width_mm = num()?;
+        }
+        "shape" => {
+            defect(p)?;
+            p.defects[0].shape = value.trim().parse::<Shape>()?;
+        }
+        "speed" => p.operating.motor_speed_rad_s = num()?,
+        "force" => p.operating.force_n = num()?,
+        o => bail!("--vary {o}: expected depth, length, width, shape, speed or force"),
+    }
+    p.validate_operating()?;
+    Ok(())
+}
+
+/// Run `feeddiag sweep`.
+///
+/// # Errors
+/// Bad flags, an invalid problem, a solver failure or an unwritable output.
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    let problem = a.problem.problem()?;
+    let dirs = directions(&a.direction)?;
+    let spec = SweepSpec {
+        from_hz: a.from,
+        to_hz: a.to,
+        step_hz: a.step,
+        window: match a.window {
+            Some(length_s) => {
+                if !(length_s.is_finite() && length_s > 0.0) {
+                    bail!("--window {length_s}: expected a length > 0 s");
+                }
+                WindowRule::Fixed { length_s }
+            }
+            None => {
+                if !(a.min_window.is_finite() && a.min_window > 0.0) {
+                    bail!("--min-window {}: expected a length > 0 s", a.min_window);
+                }
+                WindowRule::WholePeriods {
+                    min_s: a.min_window,
+                }
+            }
+        },
+        rel_tol: a.settle_tol,
+        max_windows: a.max_windows,
+        sample_rate_hz: a.fs_hz,
+        method: Method::Dopri5 {
+            rtol: a.rtol,
+            breakpoints: true,
+        },
+    };
+    let n_points = spec.frequencies(crate::response::Direction::Up)?.len();
+    let (param, values): (String, Vec<String>) = match &a.vary {
+        None => ("none".into(), vec![String::new()]),
+        Some(v) => {
+            let (name, list) = v
+                .split_once('=')
+                .with_context(|| format!("--vary '{v}': expected NAME=V1,V2,..."))?;
+            let values: Vec<String> = list.split(',').map(|s| s.trim().to_string()).collect();
+            if values.is_empty() || values.iter().any(String::is_empty) {
+                bail!("--vary '{v}': empty value");
+            }
+            (name.trim().to_string(), values)
+        }
+    };
+    let mut problems = vec![];
+    for v in &values {
+        let mut p = problem.clone();
+        if param != "none" {
+            apply(&mut p, &param, v)?;
+        }
+        problems.push(p);
+    }
+    let branches = if dirs == Directions::Both { 2 } else { 1 };
+    let healthy = !a.no_healthy && !problem.defects.is_empty();
+    let total = n_points * branches * problems.len() * if healthy { 2 } else { 1 };
+    let bar = super::progress::bar(total as u64, a.quiet, "sweep");
+    let tick = || bar.inc(1);
+    use rayon::prelude::*;
+    let curves: Vec<anyhow::Result<Curve>> = problems
+        .par_iter()
+        .zip(values.par_iter())
+        .map(|(p, v)| {
+            let s = study(p, &spec, dirs, !a.no_healthy, &tick)?;
+            Ok(Curve {
+                parameter: param.clone(),
+                value: v.clone(),
+                study: s,
+            })
+        })
+        .collect();
+    bar.finish_and_clear();
+    let curves: Vec<Curve> = curves.into_iter().collect::<anyhow::Result<_>>()?;
+    if let Some(path) = &a.output {
+        write_curves(path, &curves)?;
+    }
+    if let Some(path) = &a.plot {
+        super::plot::sweep_plot(path, &curves, &param, a.log)?;
+    }
+    if a.json {
+        if param == "none" {
+            return print_json(&Report {
+                machine: &problem.machine.name,
+                problem: &problem,
+                sweep: &spec,
+                direction: dirs,
+                study: &curves[0].study,
+            });
+        }
+        return print_json(&FamilyReport {
+            machine: &problem.machine.name,
+            problem: &problem,
+            sweep: &spec,
+            direction: dirs,
+            parameter: &param,
+            curves: &curves,
+        });
+    }
+    for c in &curves {
+        if param != "none" {
+            println!("{} = {}:", c.parameter, c.value);
+        }
+        for r in &c.study.resonances {
+            println!(
+                "  {:>9.2} Hz  {:>12.4e} m  {:<13} {:?}  {}",
+                r.frequency_hz,
+                r.rms_m,
+                format!("{:?}", r.kind).to_lowercase(),
+                r.direction,
+                r.explanation
+            );
+        }
+        let unsettled = c.study.points.iter().filter(|p| !p.settled).count();
+        if unsettled > 0 {
+            eprintln!(
+                "warning: {unsettled} of {} points did not settle within --max-windows",
+                c.study.points.len()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn write_curves(path: &std::path::Path, curves: &[Curve]) -> anyhow::Result<()> {
+    write_atomic(path, |w| {
+        writeln!(
+            w,
+            "parameter,value,reference,frequency_hz,direction,rms_m,ptp_m,crest_factor,kurtosis,impulse_factor,shape_factor,windows,settled"
+        )?;
+        for c in curves {
+            let rows =
+                |w: &mut dyn Write, pts: &[SweepPoint], reference: &str| -> std::io::Result<()> {
+                    for p in pts {
+                        let f = &p.features;
+                        writeln!(
+                            w,
+                            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                            c.parameter,
+                            c.value,
+                            reference,
+                            p.frequency_hz,
+                            match p.direction {
+                                crate::response::Direction::Up => "up",
+                                crate::response::Direction::Down => "down",
+                            },
+                            p.rms_m,
+                            p.ptp_m,
+                            f.crest_factor,
+                            f.kurtosis,
+                            f.impulse_factor,
+                            f.shape_factor,
+                            p.windows,
+                            p.settled
+                        )?;
+                    }
+                    Ok(())
+                };
+            rows(w, &c.study.points, "model")?;
+            rows(w, &c.study.healthy_points, "healthy")?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
