@@ -167,6 +167,17 @@ fn damage_is_named() {
     bad[chunks[0].1 + 1..chunks[0].1 + 9].copy_from_slice(&u64::MAX.to_le_bytes());
     let e = read(&bad).unwrap_err();
     assert!(matches!(e, ReadError::McapRecordTooLong { .. }), "{e}");
+    // A short Attachment record (the mcap crate's parse_record panics on it; found by
+    // tests/io_fuzz.rs): skipped, and the file's own damage reported.
+    let header_end = records(&bytes)[0].2;
+    let mut bad = bytes[..header_end].to_vec();
+    bad.push(0x09);
+    // log_time, create_time, empty name and media type, data_len: 32 bytes, no CRC.
+    bad.extend(32u64.to_le_bytes());
+    bad.extend([0u8; 32]);
+    bad.extend(&bytes[header_end..]);
+    let e = read(&bad);
+    assert!(e.is_ok(), "{e:?}");
     // A channel lacking the named field.
     let opts = ReadOptions {
         field: Some("accel".into()),

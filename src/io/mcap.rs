@@ -26,7 +26,7 @@ use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use ::mcap::records::Record as McapRecord;
+use ::mcap::records::{op, Record as McapRecord};
 use ::mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use ::mcap::McapError;
 use serde_json::Value;
@@ -358,6 +358,12 @@ impl<R: Read> McapSource<R> {
                     self.lin.notify_read(k);
                 }
                 LinearReadEvent::Record { opcode, data } => {
+                    // Parse only the records used. The crate's parse_record panics on some
+                    // malformed records of other kinds (e.g. a short Attachment), which a
+                    // vibration reader has no need to look at.
+                    if !matches!(opcode, op::CHANNEL | op::MESSAGE | op::METADATA) {
+                        return Ok(Some(Got::Nothing));
+                    }
                     let rec =
                         ::mcap::parse_record(opcode, data).map_err(|e| map_err(&self.name, e))?;
                     return Ok(Some(match rec {
