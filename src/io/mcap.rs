@@ -118,8 +118,113 @@ fn map_err(name: &str, e: McapError) -> ReadError {
     }
 }
 
-/// Decode a JSON message's samples and rate.
+/// The fast path of [`decode`]: the wanted field straight into `Vec<f64>`, every other
+/// field skipped without building a JSON tree.
+mod fast {
+    use serde::de::{DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
+    use std::fmt;
+
+    pub(super) struct Parsed {
+        pub samples: Option<Vec<f64>>,
+        pub rate: Option<f64>,
+    }
+
+    pub(super) struct BlockSeed<'a> {
+        pub field: &'a str,
+    }
+
+    impl<'de> DeserializeSeed<'de> for BlockSeed<'_> {
+        type Value = Parsed;
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Parsed, D::Error> {
+            d.deserialize_map(self)
+        }
+    }
+
+    impl<'de> Visitor<'de> for BlockSeed<'_> {
+        type Value = Parsed;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a JSON object")
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Parsed, A::Error> {
+            let mut out = Parsed {
+                samples: None,
+                rate: None,
+            };
+            while let Some(key) = map.next_key::<String>()? {
+                if key == self.field {
+                    out.samples = Some(map.next_value_seed(Samples)?);
+                } else if key == "sample_rate_hz" {
+                    out.rate = map.next_value::<serde_json::Value>()?.as_f64();
+                } else {
+                    map.next_value::<IgnoredAny>()?;
+                }
+            }
+            Ok(out)
+        }
+    }
+
+    struct Samples;
+
+    impl<'de> DeserializeSeed<'de> for Samples {
+        type Value = Vec<f64>;
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Vec<f64>, D::Error> {
+            d.deserialize_any(self)
+        }
+    }
+
+    impl<'de> Visitor<'de> for Samples {
+        type Value = Vec<f64>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a number or an array of numbers")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<f64>, A::Error> {
+            let mut v = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(1 << 20));
+            while let Some(x) = seq.next_element::<f64>()? {
+                v.push(x);
+            }
+            Ok(v)
+        }
+        fn visit_f64<E>(self, x: f64) -> Result<Vec<f64>, E> {
+            Ok(vec![x])
+        }
+        fn visit_i64<E>(self, x: i64) -> Result<Vec<f64>, E> {
+            Ok(vec![x as f64])
+        }
+        fn visit_u64<E>(self, x: u64) -> Result<Vec<f64>, E> {
+            Ok(vec![x as f64])
+        }
+    }
+}
+
+/// Decode a JSON message's samples and rate: the fast typed path, and on any failure the
+/// JSON-tree path that says exactly what is wrong.
 fn decode(
+    name: &str,
+    topic: &str,
+    field: &str,
+    data: &[u8],
+    log_time: u64,
+) -> Result<Block, ReadError> {
+    use serde::de::DeserializeSeed;
+    let mut de = serde_json::Deserializer::from_slice(data);
+    if let Ok(fast::Parsed {
+        samples: Some(samples),
+        rate,
+    }) = (fast::BlockSeed { field }).deserialize(&mut de)
+    {
+        if de.end().is_ok() {
+            return Ok(Block {
+                t_ns: log_time,
+                rate,
+                samples,
+            });
+        }
+    }
+    decode_tree(name, topic, field, data, log_time)
+}
+
+/// Decode a JSON message's samples and rate through a JSON tree, naming what is wrong.
+fn decode_tree(
     name: &str,
     topic: &str,
     field: &str,
