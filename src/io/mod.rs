@@ -14,7 +14,9 @@ use crate::record::{Record, RecordError};
 
 pub use mcap::McapSource;
 pub use mcap_write::{McapWriteError, McapWriter, VibrationChannel};
-pub use stream::{collect, open_stream, RawF32Source, SampleSource, StreamFormat};
+pub use stream::{
+    collect, open_file_source, open_stream, RawF32Source, RecordSource, SampleSource, StreamFormat,
+};
 
 pub mod csv;
 pub mod mat;
@@ -194,25 +196,7 @@ impl Format {
 pub fn read_record(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError> {
     let format = match Format::from_extension(path) {
         Some(f) => f,
-        None => {
-            let mut head = [0u8; 12];
-            let n = {
-                use std::io::Read;
-                let mut f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
-                let mut n = 0;
-                while n < head.len() {
-                    match f.read(&mut head[n..]) {
-                        Ok(0) => break,
-                        Ok(k) => n += k,
-                        Err(e) => return Err(ReadError::io(path, e)),
-                    }
-                }
-                n
-            };
-            Format::sniff(&head[..n]).ok_or_else(|| ReadError::UnsupportedFormat {
-                path: path.to_path_buf(),
-            })?
-        }
+        None => sniff_file(path)?,
     };
     let mut record = match format {
         Format::Mat => mat_record::read_mat(path, opts)?,
@@ -223,6 +207,18 @@ pub fn read_record(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError>
     record.meta.source = path.display().to_string();
     record.validate()?;
     Ok(record)
+}
+
+/// The format of a file without a known extension, from its first bytes.
+pub(crate) fn sniff_file(path: &Path) -> Result<Format, ReadError> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(12);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(12).read_to_end(&mut head))
+        .map_err(|e| ReadError::io(path, e))?;
+    Format::sniff(&head).ok_or_else(|| ReadError::UnsupportedFormat {
+        path: path.to_path_buf(),
+    })
 }
 
 /// Read a whole file into memory, refusing files over `limit` bytes.

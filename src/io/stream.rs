@@ -8,7 +8,7 @@
 //! Each source returns an `Err` for a non-finite sample, at its index in the stream.
 
 use std::io::Read;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::{ReadError, ReadOptions};
 use crate::record::{Record, RecordError, RecordMeta};
@@ -85,6 +85,70 @@ pub fn open_stream(
         )?),
         StreamFormat::Mcap => Box::new(super::mcap::McapSource::new(reader, opts, source_name)?),
     })
+}
+
+/// A record held in memory, served as a source (MAT and WAV files are read whole).
+pub struct RecordSource {
+    samples: Vec<f64>,
+    meta: RecordMeta,
+    warnings: Vec<String>,
+    pos: usize,
+}
+
+impl RecordSource {
+    /// Serve `record`'s samples; its `meta.warnings` become the source's warnings.
+    pub fn new(record: Record) -> Self {
+        let Record { samples, mut meta } = record;
+        let warnings = std::mem::take(&mut meta.warnings);
+        RecordSource {
+            samples,
+            meta,
+            warnings,
+            pos: 0,
+        }
+    }
+}
+
+impl SampleSource for RecordSource {
+    fn meta(&self) -> &RecordMeta {
+        &self.meta
+    }
+
+    fn read_chunk(&mut self, out: &mut Vec<f64>, max: usize) -> Result<usize, ReadError> {
+        let k = max.min(self.samples.len() - self.pos);
+        out.extend_from_slice(&self.samples[self.pos..self.pos + k]);
+        self.pos += k;
+        Ok(k)
+    }
+
+    fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+}
+
+/// Open a file as a source: MCAP and CSV are streamed in bounded memory, MAT and WAV are
+/// read whole (and validated) by [`super::read_record`]. `meta.source` is the path. This
+/// is how a file is diagnosed as "a stream that happens to end".
+///
+/// # Errors
+/// As [`super::read_record`] for MAT and WAV, as the streaming constructors otherwise.
+pub fn open_file_source(
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<Box<dyn SampleSource + Send>, ReadError> {
+    let format = match super::Format::from_extension(path) {
+        Some(f) => f,
+        None => super::sniff_file(path)?,
+    };
+    let stream = match format {
+        super::Format::Mcap => StreamFormat::Mcap,
+        super::Format::Csv => StreamFormat::Csv,
+        super::Format::Mat | super::Format::Wav => {
+            return Ok(Box::new(RecordSource::new(super::read_record(path, opts)?)))
+        }
+    };
+    let f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+    open_stream(Box::new(f), stream, opts, &path.display().to_string())
 }
 
 /// Read a source to its end into a [`Record`] whose `meta.warnings` are the source's.
