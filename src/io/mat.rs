@@ -376,7 +376,20 @@ fn decompress(
             format!("a declared size of {body} bytes"),
         ));
     }
-    let mut out = Vec::with_capacity(total.min(64 << 20));
+    // zlib expands at most about 1032:1, so a declared size beyond that is a lie: refuse it
+    // before allocating, and size the buffer by what the stream can really produce.
+    let most = data.len().saturating_mul(1032).saturating_add(1024);
+    if total > most {
+        return Err(err(
+            item,
+            format!(
+                "a decompressed size possible from {} compressed bytes (at most {most})",
+                data.len()
+            ),
+            format!("a declared size of {body} bytes"),
+        ));
+    }
+    let mut out = Vec::with_capacity(total.min(most).min(64 << 20));
     out.extend_from_slice(&tag);
     let mut body_reader = dec.take(body as u64);
     body_reader
@@ -761,6 +774,33 @@ mod tests {
         };
         let e = parse(&file, &tight).unwrap_err();
         assert!(e.expected.contains("at most 16 bytes"), "{e}");
+    }
+
+    #[test]
+    fn big_endian_files_read() {
+        let mut f = header();
+        f[126..128].copy_from_slice(b"MI");
+        let be_el = |typ: u32, data: &[u8]| {
+            let mut v = typ.to_be_bytes().to_vec();
+            v.extend((data.len() as u32).to_be_bytes());
+            v.extend(data);
+            while !v.len().is_multiple_of(8) {
+                v.push(0);
+            }
+            v
+        };
+        let mut m = be_el(MI_UINT32, &[0, 0, 0, 6, 0, 0, 0, 0]);
+        let dims: Vec<u8> = [2i32, 1].iter().flat_map(|d| d.to_be_bytes()).collect();
+        m.extend(be_el(MI_INT32, &dims));
+        m.extend(be_el(MI_INT8, b"x"));
+        let vals: Vec<u8> = [1.5f64, -2.0]
+            .iter()
+            .flat_map(|d| d.to_be_bytes())
+            .collect();
+        m.extend(be_el(MI_DOUBLE, &vals));
+        f.extend(be_el(MI_MATRIX, &m));
+        let parsed = parse(&f, &MatOptions::default()).unwrap();
+        assert_eq!(parsed.get("x").unwrap().numeric().unwrap(), &[1.5, -2.0]);
     }
 
     #[test]

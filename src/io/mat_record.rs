@@ -258,6 +258,16 @@ fn cwru_record(
                 "sample rate {rate} Hz inferred ({why}; the file carries no rate); --fs \
                  overrides"
             ));
+            // CWRU's 12 kHz recordings last about 10 s; a much longer one is probably
+            // one of its 48 kHz drive-end files.
+            let secs = samples.len() as f64 / rate;
+            if rate == CWRU_FAULT_RATE_HZ && secs > 15.0 {
+                warnings.push(format!(
+                    "{} samples would be {secs:.1} s at 12 kHz, longer than CWRU's ~10 s \
+                     recordings: if this is a 48 kHz file, pass --fs 48000",
+                    samples.len()
+                ));
+            }
             rate
         }
     };
@@ -306,6 +316,50 @@ fn generic(path: &Path, file: &MatFile, opts: &ReadOptions) -> Result<Record, Re
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::io::mat::MatVariable;
+
+    fn var(name: &str, data: Vec<f64>) -> MatVariable {
+        MatVariable {
+            name: name.into(),
+            value: MatValue::Numeric {
+                dims: vec![data.len(), 1],
+                data,
+                complex: false,
+            },
+        }
+    }
+
+    #[test]
+    fn cwru_rate_rule() {
+        let file = |num: &str, n: usize| MatFile {
+            header_text: String::new(),
+            variables: vec![
+                var(&format!("X{num}_DE_time"), vec![0.0; n]),
+                var(&format!("X{num}RPM"), vec![1797.0]),
+            ],
+        };
+        let p = Path::new("x.mat");
+        let opts = ReadOptions::default();
+        let r = record_from_mat(p, &file("099", 10), &opts).unwrap();
+        assert_eq!(r.meta.sample_rate_hz, 48_000.0);
+        assert_eq!(r.meta.shaft_speed_hz, Some(1797.0 / 60.0));
+        let r = record_from_mat(p, &file("109", 120_000), &opts).unwrap();
+        assert_eq!(r.meta.sample_rate_hz, 12_000.0);
+        assert_eq!(r.meta.warnings.len(), 1, "{:?}", r.meta.warnings);
+        let r = record_from_mat(p, &file("109", 480_000), &opts).unwrap();
+        assert!(
+            r.meta.warnings[1].contains("--fs 48000"),
+            "{:?}",
+            r.meta.warnings
+        );
+        let fs = ReadOptions {
+            sample_rate_hz: Some(48_000.0),
+            ..Default::default()
+        };
+        let r = record_from_mat(p, &file("109", 480_000), &fs).unwrap();
+        assert!(r.meta.warnings.is_empty(), "{:?}", r.meta.warnings);
+    }
 
     #[test]
     fn cwru_names() {

@@ -452,7 +452,9 @@ impl<R: Read> McapSource<R> {
             };
             match ev {
                 LinearReadEvent::ReadRequest(n) => {
-                    let buf = self.lin.insert(n);
+                    // Feed at most 1 MiB at a time: a chunk that declares a large size
+                    // only grows the buffer as far as the bytes that really arrive.
+                    let buf = self.lin.insert(n.clamp(1, 1 << 20));
                     let k = loop {
                         match self.reader.read(buf) {
                             Ok(k) => break k,
