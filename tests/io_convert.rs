@@ -132,6 +132,24 @@ fn damaged_inputs_exit_2_naming_the_damage() {
         assert!(err.contains(want) && err.contains(name), "{name}: {err}");
         assert!(!out.exists(), "{name} left an output");
     }
+    // --salvage converts what precedes the damage, and says so.
+    let trunc = dir.path().join("trunc.mcap");
+    let o = Command::new(env!("CARGO_BIN_EXE_feeddiag"))
+        .args(["convert", "--salvage"])
+        .arg(&trunc)
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("before the damage") && err.contains("truncated"),
+        "{err}"
+    );
+    let part = read_record(&out, &ReadOptions::default()).unwrap();
+    assert!(!part.is_empty() && part.len() < rec.len());
+    assert!(same_bits(&part.samples, &rec.samples[..part.len()]));
+    std::fs::remove_file(&out).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_feeddiag"))
         .args(["convert", "--field", "accel"])
         .arg(&good)

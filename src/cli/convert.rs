@@ -11,7 +11,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::input::InputArgs;
-use crate::io::{read_record, write_record};
+use crate::io::mcap::read_mcap_salvage;
+use crate::io::{read_record, write_record, Format};
 
 /// Arguments of `feeddiag convert`.
 #[derive(Debug, Clone, clap::Args)]
@@ -24,6 +25,10 @@ pub struct Args {
     /// Print a JSON summary (samples, rate, channel, warnings) on stdout.
     #[arg(long)]
     pub json: bool,
+    /// For a damaged MCAP input, convert the samples before the damage (with a warning)
+    /// instead of failing. Without it, damage exits 2.
+    #[arg(long)]
+    pub salvage: bool,
 }
 
 /// Run the conversion.
@@ -31,7 +36,16 @@ pub struct Args {
 /// # Errors
 /// Unreadable input or unwritable output (exit status 2).
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let record = read_record(&args.input.file, &args.input.read_options())?;
+    let opts = args.input.read_options();
+    let is_mcap = Format::from_extension(&args.input.file) == Some(Format::Mcap);
+    let record = if args.salvage && is_mcap {
+        let (mut record, _damage) = read_mcap_salvage(&args.input.file, &opts)?;
+        record.meta.source = args.input.file.display().to_string();
+        record.validate()?;
+        record
+    } else {
+        read_record(&args.input.file, &opts)?
+    };
     for w in &record.meta.warnings {
         eprintln!("warning: {w}");
     }
