@@ -1,7 +1,7 @@
 //! Fuzzing every reader with proptest: thousands of mutated and truncated inputs derived
 //! from real files (an excerpt of CWRU 105.mat re-encoded, the head of MFPT files) and
 //! generated ones. Each input must give `Ok` or `Err` — never a panic, an abort or a huge
-//! allocation. `FEEDDIAG_FUZZ_CASES` sets the cases per reader (default 4000); each test
+//! allocation. `FEEDDIAG_FUZZ_CASES` sets the cases per reader (default 10 000); each test
 //! prints how many inputs it ran.
 
 use std::collections::BTreeMap;
@@ -10,6 +10,7 @@ use std::path::Path;
 
 use feeddiag::io::csv::{write_csv, CsvSource};
 use feeddiag::io::mat::{self, MatOptions};
+use feeddiag::io::mat_record::record_from_mat;
 use feeddiag::io::mcap::McapSource;
 use feeddiag::io::wav;
 use feeddiag::io::{collect, McapWriter, RawF32Source, ReadOptions};
@@ -20,7 +21,7 @@ fn cases() -> u32 {
     std::env::var("FEEDDIAG_FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(4000)
+        .unwrap_or(10_000)
 }
 
 /// A mutation: (kind, position seed, value seed).
@@ -287,7 +288,18 @@ macro_rules! fuzz {
 }
 
 fuzz!(fuzz_mat, mat_seeds(), |b: &[u8]| {
-    let _ = mat::parse(b, &MatOptions::default());
+    if let Ok(file) = mat::parse(b, &MatOptions::default()) {
+        // And the CWRU/MFPT mapping over whatever parsed.
+        for ch in [None, Some("FE"), Some("gs")] {
+            let opts = ReadOptions {
+                channel: ch.map(String::from),
+                ..Default::default()
+            };
+            if let Ok(r) = record_from_mat(Path::new("105.mat"), &file, &opts) {
+                let _ = r.validate();
+            }
+        }
+    }
 });
 fuzz!(fuzz_wav, wav_seeds(), |b: &[u8]| {
     if let Ok(w) = wav::parse(b) {
