@@ -1,4 +1,4 @@
-//! MAT-file → [`Record`]: the CWRU and MFPT conventions over the [`mat`](super::mat) core.
+//! MAT-file → [`Record`]: the CWRU and MFPT conventions over the [`mat`] core.
 //!
 //! **MFPT**: a struct (usually `bearing`) with fields `gs` (samples, g), `sr` (sample rate,
 //! Hz), `rate` (shaft speed, Hz) and `load` (lbf, kept in `attributes["load_lbf"]`). The
