@@ -227,3 +227,37 @@ fn generic_json_channels_and_scalar_samples() {
         r.meta.warnings
     );
 }
+
+#[test]
+fn empty_files_and_channels_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("e.mcap");
+    // A valid MCAP with no channels at all.
+    let mw = McapWriter::new(Vec::new()).unwrap();
+    std::fs::write(&p, mw.finish().unwrap()).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(matches!(e, ReadError::NoChannel { .. }), "{e}");
+    // A vibration channel without messages.
+    let mut mw = McapWriter::new(Vec::new()).unwrap();
+    mw.add_vibration_channel(&record(0).meta).unwrap();
+    std::fs::write(&p, mw.finish().unwrap()).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("no samples"), "{e}");
+    // Zero bytes, and bytes that are not MCAP.
+    for bytes in [&b""[..], b"not an mcap file at all"] {
+        std::fs::write(&p, bytes).unwrap();
+        assert!(read_record(&p, &ReadOptions::default()).is_err());
+    }
+    // Non-numeric samples name the message and the index.
+    let mut mw = McapWriter::new(Vec::new()).unwrap();
+    let ch = mw.add_vibration_channel(&record(0).meta).unwrap();
+    mw.write_json(
+        ch.id,
+        0,
+        &json!({"samples": [1.0, "x"], "sample_rate_hz": 10.0}),
+    )
+    .unwrap();
+    std::fs::write(&p, mw.finish().unwrap()).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("a number at samples[1]"), "{e}");
+}

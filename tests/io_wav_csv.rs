@@ -129,6 +129,56 @@ fn bad_inputs_are_errors_not_panics() {
         let e = read_record(&p, &ReadOptions::default()).unwrap_err();
         assert!(e.to_string().contains(name), "{name}: {e}");
     }
+    // NaN in a float WAV (written past the writer's check) and an infinity in a MAT file:
+    // the record's validation names the sample.
+    let nan = Record::new(vec![0.0, 1.0, f64::NAN], RecordMeta::new(10.0, "x"));
+    let mut b = Vec::new();
+    wav::write_wav(&mut b, &nan).unwrap();
+    let p = dir.path().join("nan_in.wav");
+    std::fs::write(&p, b).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(
+        matches!(e, ReadError::Record(_)) && e.to_string().contains("sample 2"),
+        "{e}"
+    );
+    let mut m = vec![b' '; 128];
+    m[..10].copy_from_slice(b"MATLAB 5.0");
+    m[126..128].copy_from_slice(b"IM");
+    let el = |typ: u32, d: &[u8]| {
+        let mut v = typ.to_le_bytes().to_vec();
+        v.extend((d.len() as u32).to_le_bytes());
+        v.extend(d);
+        while !v.len().is_multiple_of(8) {
+            v.push(0);
+        }
+        v
+    };
+    let mut body = el(6, &[6, 0, 0, 0, 0, 0, 0, 0]);
+    body.extend(el(5, &[2, 0, 0, 0, 1, 0, 0, 0]));
+    body.extend(el(1, b"X105_DE_time"));
+    body.extend(el(
+        9,
+        &[1.0f64.to_le_bytes(), f64::INFINITY.to_le_bytes()].concat(),
+    ));
+    m.extend(el(14, &body));
+    let p = dir.path().join("105.mat");
+    std::fs::write(&p, &m).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("sample 1 is inf"), "{e}");
+    // Non-numeric MAT data where samples are expected.
+    let mut body = el(6, &[4, 0, 0, 0, 0, 0, 0, 0]);
+    body.extend(el(5, &[1, 0, 0, 0, 2, 0, 0, 0]));
+    body.extend(el(1, b"X105_DE_time"));
+    body.extend(el(4, &[b'h', 0, b'i', 0]));
+    let mut m2 = m[..128].to_vec();
+    m2.extend(el(14, &body));
+    std::fs::write(&p, &m2).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("variable 'X105_DE_time'") && msg.contains("char 1x2"),
+        "{msg}"
+    );
     let e = read_record(Path::new("/nonexistent/x.csv"), &ReadOptions::default()).unwrap_err();
     assert!(matches!(e, ReadError::Io { .. }));
     // Writing NaN or to an unknown extension fails and leaves nothing.
