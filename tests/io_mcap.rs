@@ -167,6 +167,17 @@ fn damage_is_named() {
     bad[chunks[0].1 + 1..chunks[0].1 + 9].copy_from_slice(&u64::MAX.to_le_bytes());
     let e = read(&bad).unwrap_err();
     assert!(matches!(e, ReadError::McapRecordTooLong { .. }), "{e}");
+    // A short Attachment record (the mcap crate's parse_record panics on it; found by
+    // tests/io_fuzz.rs): skipped, and the file's own damage reported.
+    let header_end = records(&bytes)[0].2;
+    let mut bad = bytes[..header_end].to_vec();
+    bad.push(0x09);
+    // log_time, create_time, empty name and media type, data_len: 32 bytes, no CRC.
+    bad.extend(32u64.to_le_bytes());
+    bad.extend([0u8; 32]);
+    bad.extend(&bytes[header_end..]);
+    let e = read(&bad);
+    assert!(e.is_ok(), "{e:?}");
     // A channel lacking the named field.
     let opts = ReadOptions {
         field: Some("accel".into()),
@@ -215,4 +226,38 @@ fn generic_json_channels_and_scalar_samples() {
         "{:?}",
         r.meta.warnings
     );
+}
+
+#[test]
+fn empty_files_and_channels_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("e.mcap");
+    // A valid MCAP with no channels at all.
+    let mw = McapWriter::new(Vec::new()).unwrap();
+    std::fs::write(&p, mw.finish().unwrap()).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(matches!(e, ReadError::NoChannel { .. }), "{e}");
+    // A vibration channel without messages.
+    let mut mw = McapWriter::new(Vec::new()).unwrap();
+    mw.add_vibration_channel(&record(0).meta).unwrap();
+    std::fs::write(&p, mw.finish().unwrap()).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("no samples"), "{e}");
+    // Zero bytes, and bytes that are not MCAP.
+    for bytes in [&b""[..], b"not an mcap file at all"] {
+        std::fs::write(&p, bytes).unwrap();
+        assert!(read_record(&p, &ReadOptions::default()).is_err());
+    }
+    // Non-numeric samples name the message and the index.
+    let mut mw = McapWriter::new(Vec::new()).unwrap();
+    let ch = mw.add_vibration_channel(&record(0).meta).unwrap();
+    mw.write_json(
+        ch.id,
+        0,
+        &json!({"samples": [1.0, "x"], "sample_rate_hz": 10.0}),
+    )
+    .unwrap();
+    std::fs::write(&p, mw.finish().unwrap()).unwrap();
+    let e = read_record(&p, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("a number at samples[1]"), "{e}");
 }
