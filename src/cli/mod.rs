@@ -8,6 +8,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod bearings;
+pub mod diagnose;
+pub mod features;
 pub mod input;
 
 /// Condition monitoring and diagnostics of ball-screw feed systems.
@@ -20,6 +23,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Features of a recorded or simulated file (time, kurtogram band, envelope metrics).
+    Features(features::Args),
+    /// Library-free bearing diagnosis of a recorded file.
+    Diagnose(diagnose::Args),
+    /// The bearing catalogue.
+    Bearings(bearings::Args),
     /// Print the version of the engine and of its file formats.
     Version,
 }
@@ -69,6 +78,9 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Features(a) => features::run(&a),
+        Command::Diagnose(a) => diagnose::run(&a),
+        Command::Bearings(a) => bearings::run(&a),
         Command::Version => {
             println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
             Ok(())

@@ -1,0 +1,111 @@
+//! SVG plot of an envelope spectrum with the fault harmonics marked.
+//!
+//! SVG only: it needs no fonts (the bitmap backends rasterize text and need them).
+
+use plotters::prelude::*;
+
+use crate::features::{Analysis, FaultSeries};
+use crate::machine::geometry::FaultFrequencies;
+
+/// Why a plot could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw the plot: {message}")]
+pub struct PlotError {
+    /// The drawing library's message.
+    pub message: String,
+}
+
+fn err<E: std::fmt::Display>(e: E) -> PlotError {
+    PlotError {
+        message: e.to_string(),
+    }
+}
+
+/// The squared-envelope spectrum of `analysis` from 0 to `(harmonics + 1.5) ×` the highest
+/// of BPFO, BPFI and 2×BSF, with the first `harmonics` lines of each series marked, as an
+/// SVG document.
+///
+/// # Errors
+/// [`PlotError`] if the drawing library fails.
+pub fn envelope_svg(
+    analysis: &Analysis,
+    faults: &FaultFrequencies,
+    harmonics: u32,
+    title: &str,
+) -> Result<String, PlotError> {
+    let series = [
+        (FaultSeries::Bpfo, "BPFO", RGBColor(200, 30, 30)),
+        (FaultSeries::Bpfi, "BPFI", RGBColor(30, 70, 200)),
+        (FaultSeries::TwoBsf, "2×BSF", RGBColor(20, 150, 60)),
+    ];
+    let top = series
+        .iter()
+        .map(|(s, _, _)| s.base_hz(faults))
+        .fold(0.0, f64::max);
+    let df = analysis.envelope_resolution_hz;
+    let spec = &analysis.envelope_spectrum;
+    let fmax = ((f64::from(harmonics) + 1.5) * top).min(df * (spec.len().saturating_sub(1)) as f64);
+    let fmax = if fmax > 0.0 {
+        fmax
+    } else {
+        df * spec.len() as f64
+    };
+    let points: Vec<(f64, f64)> = spec
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, &a)| (k as f64 * df, a))
+        .take_while(|(f, _)| *f <= fmax)
+        .collect();
+    let ymax = points.iter().map(|p| p.1).fold(0.0, f64::max);
+    let ymax = if ymax > 0.0 { ymax * 1.1 } else { 1.0 };
+
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1100, 520)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0f64..fmax, 0f64..ymax)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency (Hz)")
+            .y_desc(if analysis.prewhitened {
+                "squared envelope spectrum (whitened, 1)"
+            } else {
+                "squared envelope spectrum"
+            })
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(points, BLACK.stroke_width(1)))
+            .map_err(err)?;
+        for (s, label, color) in series {
+            let base = s.base_hz(faults);
+            let lines: Vec<PathElement<(f64, f64)>> = (1..=harmonics)
+                .map(|h| f64::from(h) * base)
+                .filter(|&f| f <= fmax)
+                .map(|f| PathElement::new(vec![(f, 0.0), (f, ymax)], color.stroke_width(1)))
+                .collect();
+            chart
+                .draw_series(lines)
+                .map_err(err)?
+                .label(format!("{label} {base:.2} Hz ×1..{harmonics}"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
