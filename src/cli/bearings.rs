@@ -148,7 +148,7 @@ pub fn run(args: &Args) -> Result<()> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
-        serde_json::to_writer_pretty(&mut out, &serde_json::json!({ "bearings": rows }))?;
+        serde_json::to_writer(&mut out, &serde_json::json!({ "bearings": rows }))?;
         writeln!(out)?;
     } else {
         writeln!(
