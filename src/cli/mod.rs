@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod bearings;
+pub mod convert;
 pub mod diagnose;
 pub mod features;
 pub mod input;
@@ -31,6 +32,8 @@ enum Command {
     Bearings(bearings::Args),
     /// Print the version of the engine and of its file formats.
     Version,
+    /// Convert a recording between MCAP, WAV and CSV (or from MAT), bit-exact.
+    Convert(convert::Args),
 }
 
 /// An error that is the engine's fault, not the input's: exit status 3.
@@ -85,5 +88,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
             Ok(())
         }
+        Command::Convert(args) => convert::run(&args),
     }
 }
