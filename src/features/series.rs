@@ -15,7 +15,8 @@ pub enum FaultSeries {
     Bpfi,
     /// Ball spin frequency harmonics.
     Bsf,
-    /// Rolling-element defect striking both races: harmonics of 2×BSF.
+    /// Rolling-element defect striking both races: harmonics of 2×BSF (JSON `2bsf`).
+    #[serde(rename = "2bsf")]
     TwoBsf,
     /// Cage (fundamental train) frequency harmonics.
     Ftf,

@@ -304,6 +304,44 @@ pub(crate) mod tests {
         assert!(p.process(&x[..10]).is_err());
     }
 
+    /// Each band's SK against a naive DFT of the window and a naive inverse DFT of the
+    /// band's bins (the complex envelope), on a small odd-length window, twice over.
+    #[test]
+    fn band_sk_matches_naive_dft_reference() {
+        use crate::signal::fft::tests::naive_dft;
+        let n = 201;
+        let x: Vec<f64> = (0..n)
+            .map(|i| ((i * 37) % 23) as f64 - 11.0 + if i % 50 == 3 { 40.0 } else { 0.0 })
+            .collect();
+        let mut p = KurtogramPlan::new(n, 1000.0, 2).unwrap();
+        let spec = naive_dft(&x);
+        for _ in 0..2 {
+            let k = p.process(&x).unwrap().clone();
+            let usable = n / 2;
+            for (li, count) in [1usize, 2, 3, 4].into_iter().enumerate() {
+                for i in 0..count {
+                    let (lo, hi) = (1 + i * usable / count, 1 + (i + 1) * usable / count);
+                    let m = hi - lo;
+                    let (mut s2, mut s4) = (0.0, 0.0);
+                    for t in 0..m {
+                        let c = (0..m).fold(Complex::new(0.0, 0.0), |acc, j| {
+                            let a = 2.0 * PI * (j * t) as f64 / m as f64;
+                            acc + spec[lo + j] * Complex::new(a.cos(), a.sin())
+                        });
+                        s2 += c.norm_sqr();
+                        s4 += c.norm_sqr().powi(2);
+                    }
+                    let want = (s4 / m as f64) / (s2 / m as f64).powi(2) - 2.0;
+                    let got = k.levels[li].sk[i];
+                    assert!(
+                        (got - want).abs() < 1e-9,
+                        "level {li} band {i}: {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn max_level_follows_bandwidth() {
         assert_eq!(max_level_for_bandwidth(12_000.0, 500.0), 3);
