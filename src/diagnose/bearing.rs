@@ -167,7 +167,8 @@ pub struct SeriesEvidence {
 pub struct Severity {
     /// `none`, `low`, `medium` or `high`.
     pub level: &'static str,
-    /// Strongest counted line of the winning series above its floor, dB.
+    /// For a fault, the strongest counted line of the winning series above its floor;
+    /// for healthy, the strongest line searched in any series (below the bar), dB.
     pub peak_db_above_floor: f64,
     /// Kurtosis of the raw record (3 for Gaussian), for reference.
     pub kurtosis: f64,

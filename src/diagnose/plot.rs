@@ -22,8 +22,8 @@ fn err<E: std::fmt::Display>(e: E) -> PlotError {
 }
 
 /// The squared-envelope spectrum of `analysis` from 0 to `(harmonics + 1.5) ×` the highest
-/// of BPFO, BPFI and 2×BSF, with the first `harmonics` lines of each series marked, as an
-/// SVG document.
+/// of BPFO, BPFI and 2×BSF, divided by its median over that range, with the first
+/// `harmonics` lines of each series marked, as an SVG document.
 ///
 /// # Errors
 /// [`PlotError`] if the drawing library fails.
@@ -57,6 +57,13 @@ pub fn envelope_svg(
         .map(|(k, &a)| (k as f64 * df, a))
         .take_while(|(f, _)| *f <= fmax)
         .collect();
+    // Normalized by the median of the plotted bins, so the axis reads "times the floor"
+    // whatever the units (the whitened SES is dimensionless and tiny).
+    let mut sorted: Vec<f64> = points.iter().map(|p| p.1).collect();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(1.0);
+    let norm = if median > 0.0 { median } else { 1.0 };
+    let points: Vec<(f64, f64)> = points.into_iter().map(|(f, a)| (f, a / norm)).collect();
     let ymax = points.iter().map(|p| p.1).fold(0.0, f64::max);
     let ymax = if ymax > 0.0 { ymax * 1.1 } else { 1.0 };
 
@@ -75,10 +82,11 @@ pub fn envelope_svg(
             .configure_mesh()
             .x_desc("frequency (Hz)")
             .y_desc(if analysis.prewhitened {
-                "squared envelope spectrum (whitened, 1)"
+                "squared envelope spectrum of the whitened signal / its median"
             } else {
-                "squared envelope spectrum"
+                "squared envelope spectrum / its median"
             })
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(err)?;
         chart
