@@ -167,6 +167,11 @@ pub struct Analysis {
 }
 
 /// All features of windows of one length and rate; built once per stream.
+///
+/// Owns every FFT plan, window table and scratch buffer; after the first window,
+/// [`FeatureExtractor::analyse`] and [`FeatureExtractor::fill`] allocate nothing
+/// ([`FeatureExtractor::extract`] allocates the vector it returns). `Send`, so a stream
+/// can own one per thread.
 pub struct FeatureExtractor {
     config: FeatureConfig,
     n: usize,
@@ -366,7 +371,7 @@ impl FeatureExtractor {
             (BandChoice::Kurtogram, Some(k)) => {
                 let kg = k.process_limited(signal, min_bw)?;
                 match &mut a.kurtogram {
-                    Some(old) => old.clone_from(kg),
+                    Some(old) => old.copy_from(kg),
                     None => a.kurtogram = Some(kg.clone()),
                 }
                 (kg.best_band, "kurtogram")
@@ -527,6 +532,11 @@ fn build_schema(config: &FeatureConfig, units: &Units) -> FeatureSchema {
     }
     FeatureSchema { names, units: us }
 }
+
+const _: () = {
+    const fn assert_send<T: Send>() {}
+    assert_send::<FeatureExtractor>();
+};
 
 /// Features of a whole record in one call (plans an extractor for its length).
 ///

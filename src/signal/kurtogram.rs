@@ -45,6 +45,31 @@ pub struct Kurtogram {
     pub best_sk: f64,
 }
 
+impl Kurtogram {
+    /// Make `self` equal to `other`, reusing `self`'s buffers when the shapes agree (the
+    /// per-window path of a stream does not allocate).
+    pub fn copy_from(&mut self, other: &Kurtogram) {
+        let same_shape = self.levels.len() == other.levels.len()
+            && self
+                .levels
+                .iter()
+                .zip(&other.levels)
+                .all(|(a, b)| a.sk.len() == b.sk.len());
+        if same_shape {
+            for (a, b) in self.levels.iter_mut().zip(&other.levels) {
+                a.level = b.level;
+                a.bandwidth_hz = b.bandwidth_hz;
+                a.sk.copy_from_slice(&b.sk);
+            }
+        } else {
+            self.levels = other.levels.clone();
+        }
+        self.best_band = other.best_band;
+        self.best_level = other.best_level;
+        self.best_sk = other.best_sk;
+    }
+}
+
 struct PlannedBand {
     level: usize,
     index: usize,
