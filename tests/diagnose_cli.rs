@@ -70,6 +70,27 @@ fn features_json_has_the_keys_scripts_rely_on() {
     // Without a bearing: time features and the band only.
     let v = json(&run(&["features", "--json"], &f));
     assert!(v["kurtosis"].is_number() && v["env_bpfo_h1_db"].is_null());
+    // Opt-in spectra.
+    let v = json(&run(&["features", "--json", "--spectra"], &f));
+    for k in [
+        "amplitude_spectrum",
+        "welch_psd",
+        "spectral_kurtosis",
+        "envelope_spectrum",
+    ] {
+        assert!(
+            v["spectra"][k]["values"]
+                .as_array()
+                .is_some_and(|a| a.len() > 100),
+            "{k}"
+        );
+        assert!(
+            v["spectra"][k]["resolution_hz"]
+                .as_f64()
+                .is_some_and(|r| r > 0.0),
+            "{k}"
+        );
+    }
 }
 
 #[test]

@@ -7,7 +7,8 @@ use super::bearings::{BearingArgs, SpeedArgs};
 use super::input::InputArgs;
 use crate::features::{BandChoice, FeatureConfig, FeatureError, FeatureExtractor};
 use crate::io::read_record;
-use crate::signal::SignalError;
+use crate::signal::window::WindowKind;
+use crate::signal::{AmplitudeSpectrumPlan, SignalError, SpectralKurtosisPlan, WelchPlan};
 
 /// Features of one file: time features in the record's units, the kurtogram band, and
 /// with a bearing and a shaft speed the envelope metrics at its fault frequencies.
@@ -32,9 +33,35 @@ pub struct Args {
     /// Harmonics of each fault frequency, 1 to 10.
     #[arg(long, default_value_t = 3)]
     pub harmonics: u32,
+    /// With --json: add the spectra (amplitude spectrum, Welch PSD with 4096-sample
+    /// segments, STFT spectral kurtosis with 256-sample frames, envelope spectrum) as
+    /// arrays over their bins.
+    #[arg(long, requires = "json")]
+    pub spectra: bool,
     /// Print one JSON document.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The spectra of `x` at `fs` as JSON, each `{resolution_hz, values}`; a spectrum the
+/// record is too short for is `null`.
+fn spectra_json(x: &[f64], fs: f64, envelope: &[f64], envelope_df: f64) -> Result<Value> {
+    let amp = AmplitudeSpectrumPlan::new(x.len(), fs, WindowKind::Hann)
+        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "window": "hann", "values": p.process(x)?})))
+        .ok();
+    let seg = x.len().min(4096);
+    let welch = WelchPlan::new(seg, fs)
+        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "segment_len": seg, "values": p.process(x)?})))
+        .ok();
+    let sk = SpectralKurtosisPlan::new(256, fs)
+        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "frame_len": 256, "values": p.process(x)?})))
+        .ok();
+    Ok(json!({
+        "amplitude_spectrum": amp,
+        "welch_psd": welch,
+        "spectral_kurtosis": sk,
+        "envelope_spectrum": {"resolution_hz": envelope_df, "values": envelope},
+    }))
 }
 
 /// Parse `--band`.
@@ -137,6 +164,15 @@ pub fn run(args: &Args) -> Result<()> {
     );
     doc.insert("kurtogram".into(), json!(a.kurtogram));
     doc.insert("warnings".into(), json!(record.meta.warnings));
+    if args.spectra {
+        let spectra = spectra_json(
+            &record.samples,
+            record.meta.sample_rate_hz,
+            &a.envelope_spectrum,
+            a.envelope_resolution_hz,
+        )?;
+        doc.insert("spectra".into(), spectra);
+    }
     serde_json::to_writer(&mut out, &Value::Object(doc))?;
     writeln!(out)?;
     Ok(())
