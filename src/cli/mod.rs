@@ -8,8 +8,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod bearings;
 pub mod common;
 pub mod convert;
+pub mod diagnose;
+pub mod features;
 pub mod input;
 mod machine;
 mod plot;
@@ -36,7 +39,13 @@ enum Command {
     /// Amplitude–frequency curves (up, down or both), their resonances, and parameter
     /// studies.
     Sweep(sweep::Args),
-    /// Print the version of the engine.
+    /// Features of a recorded or simulated file (time, kurtogram band, envelope metrics).
+    Features(features::Args),
+    /// Library-free bearing diagnosis of a recorded file.
+    Diagnose(diagnose::Args),
+    /// The bearing catalogue.
+    Bearings(bearings::Args),
+    /// Print the version of the engine and of its file formats.
     Version,
     /// Convert a recording between MCAP, WAV and CSV (or from MAT), bit-exact.
     Convert(convert::Args),
@@ -90,6 +99,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Machine(a) => machine::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Sweep(a) => sweep::run(&a),
+        Command::Features(a) => features::run(&a),
+        Command::Diagnose(a) => diagnose::run(&a),
+        Command::Bearings(a) => bearings::run(&a),
         Command::Version => {
             println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
             Ok(())
