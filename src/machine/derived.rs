@@ -260,18 +260,29 @@ impl Derived {
             }
         }
         let eig = a.complex_eigenvalues();
+        // Underdamped modes are conjugate pairs: ω = |λ|, ζ = −Re λ/|λ|. An overdamped mode
+        // is a pair of real eigenvalues λa, λb: ω = √(λa·λb), ζ = −(λa + λb)/(2ω); real
+        // eigenvalues are paired outermost-first (smallest with largest magnitude).
         let mut modes: Vec<(f64, f64)> = eig
             .iter()
-            .filter(|l| l.im >= 0.0)
+            .filter(|l| l.im > 0.0)
             .map(|l| {
                 let w = l.norm();
                 (w / (2.0 * std::f64::consts::PI), -l.re / w)
             })
             .collect();
+        let mut real: Vec<f64> = eig.iter().filter(|l| l.im == 0.0).map(|l| l.re).collect();
+        real.sort_by(f64::total_cmp);
+        while real.len() >= 2 {
+            let la = real.remove(0);
+            let lb = real.pop().unwrap_or(la);
+            let w = (la * lb).abs().sqrt();
+            modes.push((w / (2.0 * std::f64::consts::PI), -(la + lb) / (2.0 * w)));
+        }
         if modes.len() != 3 || modes.iter().any(|(f, z)| !f.is_finite() || !z.is_finite()) {
             return Err(MachineError::Derivation {
                 what: "the linearised modes",
-                why: format!("state-space eigenvalues {eig:?} are not three damped modes"),
+                why: format!("state-space eigenvalues {eig:?} are not three modes"),
             });
         }
         modes.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -9,6 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+pub mod calibrate;
 pub mod catalogue;
 pub mod derived;
 pub mod geometry;

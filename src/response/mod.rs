@@ -2,6 +2,7 @@
 //! continuation, resonances and jumps, parameter studies, and calibration to measured
 //! modal data.
 
+pub mod backbone;
 pub mod resonance;
 pub mod study;
 pub mod sweep;

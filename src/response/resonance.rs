@@ -271,7 +271,65 @@ pub fn classify(points: &[SweepPoint], ctx: &Context<'_>) -> Vec<Resonance> {
         out.push(res);
     }
     out.extend(jumps(&v, ctx));
+    out.extend(fault_bands(&v, ctx, &out));
     out.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
+    out
+}
+
+/// Bands where the defective curve exceeds the healthy one by [`FAULT_RATIO`] or more
+/// without a fault-induced peak of its own (the defect moves a jump, or lifts a flank):
+/// one fault-induced resonance at each band's largest ratio.
+fn fault_bands(v: &[&SweepPoint], ctx: &Context<'_>, found: &[Resonance]) -> Vec<Resonance> {
+    let Some(h) = ctx.healthy else {
+        return vec![];
+    };
+    let ratio: Vec<Option<f64>> = v
+        .iter()
+        .map(|p| {
+            rms_at(h, p.frequency_hz)
+                .filter(|x| *x > 0.0)
+                .map(|x| p.rms_m / x)
+        })
+        .collect();
+    let mut out = vec![];
+    let mut k = 0;
+    while k < v.len() {
+        if ratio[k].is_none_or(|r| r < FAULT_RATIO) {
+            k += 1;
+            continue;
+        }
+        let start = k;
+        while k < v.len() && ratio[k].is_some_and(|r| r >= FAULT_RATIO) {
+            k += 1;
+        }
+        let (lo, hi) = (v[start].frequency_hz, v[k - 1].frequency_hz);
+        let already = found.iter().any(|r| {
+            r.kind == ResonanceKind::FaultInduced && r.frequency_hz >= lo && r.frequency_hz <= hi
+        });
+        if already {
+            continue;
+        }
+        let best = (start..k)
+            .max_by(|&a, &b| ratio[a].unwrap_or(0.0).total_cmp(&ratio[b].unwrap_or(0.0)))
+            .unwrap_or(start);
+        let p = v[best];
+        let r = ratio[best].unwrap_or(0.0);
+        out.push(Resonance {
+            frequency_hz: p.frequency_hz,
+            rms_m: p.rms_m,
+            half_power_width_hz: None,
+            kind: ResonanceKind::FaultInduced,
+            direction: p.direction,
+            mode: None,
+            order: None,
+            healthy_rms_m: rms_at(h, p.frequency_hz),
+            jump_ratio: None,
+            explanation: format!(
+                "the defective curve exceeds the healthy one by up to {r:.2}× over {lo:.1}–{hi:.1} Hz{}",
+                combination(p.frequency_hz, ctx)
+            ),
+        });
+    }
     out
 }
 

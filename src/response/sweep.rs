@@ -275,7 +275,14 @@ pub fn sweep(
     let mut t_point = 0.0f64;
     let mut phase = problem.operating.excitation_phase_rad;
     let mut w_prev: Option<f64> = None;
-    for (i, &f) in freqs.iter().enumerate() {
+    // A warm-up point at the first frequency, from rest, is run and discarded: every
+    // reported point then continues from a settled state at the same nut positions.
+    let schedule = freqs
+        .first()
+        .copied()
+        .into_iter()
+        .chain(freqs.iter().copied());
+    for (i, f) in schedule.enumerate() {
         let w_exc = 2.0 * std::f64::consts::PI * f;
         if let Some(wp) = w_prev {
             phase = (phase + (wp - w_exc) * t_point).rem_euclid(2.0 * std::f64::consts::PI);
@@ -397,7 +404,9 @@ pub fn sweep(
         }
         state = y;
         t_point = t0;
-        // max_windows >= 2 guarantees a point; keep the borrow checker honest anyway.
+        if i == 0 {
+            continue;
+        }
         if let Some(pt) = point {
             points.push(pt);
         }
