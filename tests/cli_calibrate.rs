@@ -3,23 +3,12 @@
 //! machine's linearised first mode is within 0.5 % of 272.7 Hz, and a 1 N sweep of that
 //! machine peaks within one half-power width of it.
 
-use std::process::Command;
+mod common;
+use common::feeddiag;
 
 use feeddiag::machine::Machine;
 use feeddiag::model::Problem;
 use feeddiag::response::{study, Direction, Directions, SweepSpec};
-
-fn feeddiag(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_feeddiag"))
-        .args(args)
-        .output()
-        .expect("run feeddiag");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 #[test]
 fn calibrated_machine_matches_the_impact_test() {

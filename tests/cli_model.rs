@@ -1,19 +1,8 @@
 //! The `machine` and `simulate` commands as scripts use them: JSON keys, exit codes and
 //! messages on bad input.
 
-use std::process::Command;
-
-fn feeddiag(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_feeddiag"))
-        .args(args)
-        .output()
-        .expect("run feeddiag");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::feeddiag;
 
 fn json(args: &[&str]) -> serde_json::Value {
     let (code, out, err) = feeddiag(args);

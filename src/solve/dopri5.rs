@@ -1,7 +1,7 @@
 //! Dormand–Prince 5(4) with error control (Hairer, Nørsett & Wanner, *Solving ODEs I*,
 //! II.4–5): FSAL, PI step-size control, 4th-order dense output, and restarts at breakpoints.
 
-use super::{OdeSystem, Sampling, Solution, SolveError, SolverOptions, SolverStats};
+use super::{emit_initial, OdeSystem, Sampling, Solution, SolveError, SolverOptions, SolverStats};
 
 const C2: f64 = 1.0 / 5.0;
 const C3: f64 = 3.0 / 10.0;
@@ -66,11 +66,7 @@ where
     let atol = &opts.atol;
     let mut t = t0;
     let mut y = y0;
-    let mut k = 0usize;
-    while k < sampling.count && sampling.time(k) <= t0 {
-        sink(k, sampling.time(k), &y);
-        k += 1;
-    }
+    let mut k = emit_initial(sampling, t0, &y, &mut sink);
     if k >= sampling.count {
         return Ok(Solution { t_s: t, y, stats });
     }

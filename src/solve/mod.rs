@@ -270,6 +270,22 @@ where
     }
 }
 
+/// Hand `sink` every sample at or before `t0` (they all get `y0`); returns the index of the
+/// first sample still to come.
+pub(crate) fn emit_initial<const N: usize, F: FnMut(usize, f64, &[f64; N])>(
+    sampling: &Sampling,
+    t0: f64,
+    y0: &[f64; N],
+    sink: &mut F,
+) -> usize {
+    let mut k = 0usize;
+    while k < sampling.count && sampling.time(k) <= t0 {
+        sink(k, sampling.time(k), y0);
+        k += 1;
+    }
+    k
+}
+
 /// Cubic Hermite interpolation between (y0, f0) at θ = 0 and (y1, f1) at θ = 1 over a step
 /// of length h; O(h⁴) accurate, so RK4's order survives interpolation.
 #[inline]

@@ -4,7 +4,7 @@
 //! breakpoint is split there (a partial step to the breakpoint, then the rest of the grid
 //! interval), so every step integrates one smooth piece.
 
-use super::{hermite, OdeSystem, Sampling, Solution, SolveError, SolverStats};
+use super::{emit_initial, hermite, OdeSystem, Sampling, Solution, SolveError, SolverStats};
 
 #[allow(clippy::too_many_arguments)]
 pub(super) fn integrate<const N: usize, S, F>(
@@ -24,11 +24,7 @@ where
     let mut stats = SolverStats::default();
     let mut t = t0;
     let mut y = y0;
-    let mut k = 0usize;
-    while k < sampling.count && sampling.time(k) <= t0 {
-        sink(k, sampling.time(k), &y);
-        k += 1;
-    }
+    let mut k = emit_initial(sampling, t0, &y, &mut sink);
     let mut next_bp = if use_breakpoints {
         sys.next_breakpoint(t)
     } else {
