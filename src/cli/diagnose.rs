@@ -1,7 +1,12 @@
 //! `feeddiag diagnose FILE --bearing NAME`: which fault, if any, a recording shows.
 //!
 //! Without a signature library this is the envelope-analysis diagnosis of
-//! [`crate::diagnose::bearing`]. The argument struct is meant to grow (a `--library LIB`
+//! [`crate::diagnose::bearing`], run through the streaming diagnoser
+//! ([`crate::diagnose::stream`]) over the whole file: one estimate per analysis window
+//! (`windows` in the JSON, the same lines `feeddiag stream` prints) and the running
+//! estimate at the end (`fault`, `confidence`, `summary`). `severity`, `evidence`,
+//! `kurtosis` and `rms` are those of the representative window (the most confident of the
+//! verdict's class). `--mcap-out` also writes the samples and the windows to MCAP. The argument struct is meant to grow (a `--library LIB`
 //! flag for library matching sits beside `--bearing`).
 
 use std::path::PathBuf;
@@ -12,10 +17,17 @@ use serde_json::json;
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::features::classify;
 use super::input::InputArgs;
+use super::stream::{
+    diagnosis_schema, make_diagnoser, stream_error, summary_json, summary_schema, window_json,
+    WindowArgs, DIAGNOSIS_SCHEMA_NAME, READ_CHUNK, SUMMARY_SCHEMA_NAME,
+};
 use crate::atomic::write_atomic;
-use crate::diagnose::bearing::{BearingDiagnoser, DiagnosisConfig};
+use crate::diagnose::bearing::DiagnosisConfig;
 use crate::diagnose::plot::envelope_svg;
-use crate::io::read_record;
+use crate::diagnose::stream::{BearingEstimator, StreamingDiagnoser, WindowEstimator};
+use crate::io::mcap_write::meta_map;
+use crate::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
+use crate::record::Record;
 
 /// Diagnose one file.
 #[derive(Debug, clap::Args)]
@@ -35,6 +47,55 @@ pub struct Args {
     /// Print one JSON document.
     #[arg(long)]
     pub json: bool,
+    /// The analysis windows (as `feeddiag stream`).
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Also write an MCAP file: the vibration channel `/vibration/<channel>` and the
+    /// per-window diagnoses on `/diagnosis` (JSON with a JSON schema).
+    #[arg(long = "mcap-out", value_name = "FILE.mcap")]
+    pub mcap_out: Option<PathBuf>,
+}
+
+/// Where `run_stream` also sends what it reads and finds.
+struct McapSink<'a, W: std::io::Write> {
+    writer: &'a mut McapWriter<W>,
+    vibration: &'a mut VibrationChannel,
+    diagnosis: u16,
+}
+
+/// Read `src` to its end through `diag`, collecting the window JSON (and writing samples
+/// and windows to `mcap`).
+fn run_stream<W: std::io::Write>(
+    src: &mut dyn SampleSource,
+    diag: &mut StreamingDiagnoser<BearingEstimator>,
+    windows: &mut Vec<serde_json::Value>,
+    mut mcap: Option<&mut McapSink<'_, W>>,
+) -> Result<()> {
+    let mut buf = Vec::with_capacity(READ_CHUNK);
+    let mut put = |reports: Vec<_>, mcap: &mut Option<&mut McapSink<'_, W>>| -> Result<()> {
+        for r in &reports {
+            let v = window_json(r);
+            if let Some(m) = mcap.as_mut() {
+                let t = m.vibration.time_ns(r.start_sample);
+                m.writer.write_json(m.diagnosis, t, &v)?;
+            }
+            windows.push(v);
+        }
+        Ok(())
+    };
+    loop {
+        buf.clear();
+        if src.read_chunk(&mut buf, READ_CHUNK)? == 0 {
+            break;
+        }
+        if let Some(m) = mcap.as_mut() {
+            m.writer.write_samples(m.vibration, &buf)?;
+        }
+        let reports = diag.push(&buf).map_err(stream_error)?;
+        put(reports, &mut mcap)?;
+    }
+    let reports = diag.finish().map_err(stream_error)?;
+    put(reports, &mut mcap)
 }
 
 /// Run `feeddiag diagnose`.
@@ -60,42 +121,126 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     let path = &args.input.file;
-    let record = read_record(path, &args.input.read_options())?;
-    if speed.or(record.meta.shaft_speed_hz).is_none() {
+    let opts = args.input.read_options();
+    let ctx = || format!("'{}'", path.display());
+    let harmonics = DiagnosisConfig::new(geometry).harmonics;
+    // Offline diagnosis is a stream that happens to end: the same windows as `stream`.
+    let mut src = open_file_source(path, &opts)?;
+    if speed.or(src.meta().shaft_speed_hz).is_none() {
         bail!(
             "'{}': the file carries no shaft speed (expected --rpm R or --speed W)",
             path.display()
         );
     }
-    let mut config = DiagnosisConfig::new(geometry);
-    config.shaft_speed_hz = speed;
-    let harmonics = config.harmonics;
-    let ctx = || format!("'{}'", path.display());
-    let mut diagnoser = BearingDiagnoser::new(config, record.meta.sample_rate_hz, record.len())
-        .map_err(classify)
-        .with_context(ctx)?;
-    let d = diagnoser
-        .diagnose(&record)
-        .map_err(classify)
-        .with_context(ctx)?;
+    let meta = src.meta().clone();
+    let mut diag = make_diagnoser(geometry, speed, src.as_ref(), &args.window)?;
+    let mut windows: Vec<serde_json::Value> = Vec::new();
+    match &args.mcap_out {
+        None => run_stream::<std::io::Sink>(src.as_mut(), &mut diag, &mut windows, None)?,
+        Some(out) => {
+            // Errors of the input are kept aside so that they keep their kind (exit 2).
+            let mut failure: Option<anyhow::Error> = None;
+            let written = write_atomic(out, |w| {
+                let mut mw = McapWriter::new(w)?;
+                let mut ch = mw.add_vibration_channel(&meta)?;
+                let mut dmeta = meta_map(&meta);
+                dmeta.insert("bearing".into(), bearing_name.clone());
+                dmeta.insert("window_samples".into(), diag.window_len().to_string());
+                dmeta.insert("hop_samples".into(), diag.hop().to_string());
+                dmeta.insert("vibration_topic".into(), ch.topic.clone());
+                if let Some(s) = speed {
+                    dmeta.insert("shaft_speed_hz".into(), format!("{s:?}"));
+                }
+                let id = mw.add_json_channel(
+                    "/diagnosis",
+                    DIAGNOSIS_SCHEMA_NAME,
+                    &diagnosis_schema(),
+                    &dmeta,
+                )?;
+                let sid = mw.add_json_channel(
+                    "/diagnosis/summary",
+                    SUMMARY_SCHEMA_NAME,
+                    &summary_schema(),
+                    &dmeta,
+                )?;
+                let mut sink = McapSink {
+                    writer: &mut mw,
+                    vibration: &mut ch,
+                    diagnosis: id,
+                };
+                if let Err(e) = run_stream(src.as_mut(), &mut diag, &mut windows, Some(&mut sink)) {
+                    failure = Some(e);
+                    return Err(std::io::Error::other("input failed"));
+                }
+                let summary = summary_json(&diag.summary(), meta.sample_rate_hz, src.warnings());
+                let end = ch.time_ns(diag.samples_pushed());
+                mw.write_json(sid, end, &summary)?;
+                dmeta.insert(
+                    "fault".into(),
+                    summary["fault"].as_str().unwrap_or("none").to_string(),
+                );
+                dmeta.insert("windows".into(), windows.len().to_string());
+                mw.write_metadata("feeddiag.diagnosis", dmeta)?;
+                mw.finish()?;
+                Ok(())
+            });
+            if let Some(e) = failure {
+                return Err(e);
+            }
+            written?;
+        }
+    }
+    let summary = diag.summary();
+    let Some(rep) = summary.representative.clone() else {
+        return Err(super::Internal("a finished stream without a window".into()).into());
+    };
+    let d = &rep.estimate;
+    let fault = summary.running.class.clone().unwrap_or_default();
+    let confidence = summary.running.confidence;
 
     if let Some(plot) = &args.plot {
+        // The evidence of the representative window, analysed again for its spectrum.
+        let mut again = open_file_source(path, &opts)?;
+        let mut x = Vec::with_capacity(rep.samples);
+        let mut skip = rep.start_sample;
+        let mut buf = Vec::new();
+        while x.len() < rep.samples {
+            buf.clear();
+            if again.read_chunk(&mut buf, READ_CHUNK)? == 0 {
+                break;
+            }
+            let k = usize::try_from(skip).unwrap_or(usize::MAX).min(buf.len());
+            skip -= k as u64;
+            let need = rep.samples - x.len();
+            x.extend(buf[k..].iter().take(need));
+        }
+        let mut wmeta = meta.clone();
+        wmeta.start_time_s = rep.start_time_s;
+        let window = Record::new(x, wmeta);
+        let mut config = DiagnosisConfig::new(geometry);
+        config.shaft_speed_hz = speed;
+        let mut est = BearingEstimator::new(config, meta.sample_rate_hz, window.len())
+            .map_err(classify)
+            .with_context(ctx)?;
+        est.estimate(&window).map_err(classify).with_context(ctx)?;
         let spectrum = d
             .evidence
             .first()
             .map_or("prewhitened_full_band", |e| e.spectrum);
         let title = format!(
-            "{} — {} ({}), {}: {}",
+            "{} — {} ({}), window {} at {:.2} s, {}: {}",
             path.file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
-            record.meta.channel,
+            meta.channel,
             bearing_name,
+            rep.window,
+            rep.start_time_s,
             spectrum.replace('_', " "),
             d.fault.as_str()
         );
         let svg = envelope_svg(
-            diagnoser.analysis(spectrum),
+            est.analysis(spectrum),
             &d.fault_frequencies,
             harmonics,
             &title,
@@ -104,15 +249,17 @@ pub fn run(args: &Args) -> Result<()> {
         write_atomic(plot, |w| w.write_all(svg.as_bytes()))?;
     }
 
+    let mut warnings = meta.warnings.clone();
+    warnings.extend(src.warnings().iter().cloned());
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
         let doc = json!({
             "file": path.display().to_string(),
-            "channel": record.meta.channel,
+            "channel": meta.channel,
             "bearing": bearing_name,
-            "fault": d.fault,
-            "confidence": d.confidence,
+            "fault": fault,
+            "confidence": confidence,
             "severity": d.severity,
             "evidence": d.evidence,
             "shaft_speed_hz": d.shaft_speed_hz,
@@ -120,18 +267,25 @@ pub fn run(args: &Args) -> Result<()> {
             "kurtosis": d.time.kurtosis,
             "rms": d.time.rms,
             "method": d.method,
-            "warnings": record.meta.warnings,
+            "warnings": warnings,
+            "window_s": args.window.window_s,
+            "representative_window": rep.window,
+            "windows": windows,
+            "summary": summary_json(&summary, meta.sample_rate_hz, src.warnings()),
         });
         serde_json::to_writer(&mut out, &doc)?;
         writeln!(out)?;
     } else {
         writeln!(
             out,
-            "{}: {} (confidence {:.2}, severity {})",
+            "{}: {} (confidence {:.2}; {} windows of {} samples; severity {} in window {})",
             path.display(),
-            d.fault.as_str(),
-            d.confidence,
-            d.severity.level
+            fault,
+            confidence,
+            summary.running.windows,
+            summary.window_samples,
+            d.severity.level,
+            rep.window
         )?;
         for e in d
             .evidence

@@ -18,6 +18,7 @@ mod machine;
 mod plot;
 mod progress;
 mod simulate;
+pub mod stream;
 mod sweep;
 
 /// Condition monitoring and diagnostics of ball-screw feed systems.
@@ -45,6 +46,8 @@ enum Command {
     Diagnose(diagnose::Args),
     /// The bearing catalogue.
     Bearings(bearings::Args),
+    /// Diagnosis of a stream of samples on stdin: one JSON line per analysis window.
+    Stream(stream::Args),
     /// Print the version of the engine and of its file formats.
     Version,
     /// Convert a recording between MCAP, WAV and CSV (or from MAT), bit-exact.
@@ -102,6 +105,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Features(a) => features::run(&a),
         Command::Diagnose(a) => diagnose::run(&a),
         Command::Bearings(a) => bearings::run(&a),
+        Command::Stream(a) => stream::run(&a),
         Command::Version => {
             println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
             Ok(())

@@ -1,0 +1,308 @@
+//! `feeddiag stream --bearing NAME --fs HZ [--rpm R] [--format f32le|csv|mcap] < samples`:
+//! the diagnosis of a live stream, one JSON line per analysis window (flushed at once),
+//! then one summary line.
+//!
+//! The windows and their JSON are the very ones of `feeddiag diagnose FILE --json`
+//! (its `windows` array and `summary`): both run [`StreamingDiagnoser`]. Signature-library
+//! matching (`--library`) is not available yet; this is the library-free envelope
+//! diagnosis.
+
+use std::io::Write;
+
+use anyhow::{bail, Context, Result};
+use serde_json::{json, Value};
+
+use super::bearings::{BearingArgs, SpeedArgs};
+use super::features::classify;
+use crate::diagnose::bearing::{Diagnosis, DiagnosisConfig};
+use crate::diagnose::stream::{
+    BearingEstimator, RunningEstimate, StreamConfig, StreamError, StreamSummary,
+    StreamingDiagnoser, WindowReport,
+};
+use crate::features::FeatureError;
+use crate::io::{open_stream, ReadOptions, SampleSource, StreamFormat};
+use crate::machine::geometry::BearingGeometry;
+
+/// Samples asked of the source per read.
+pub(crate) const READ_CHUNK: usize = 8192;
+
+/// Diagnose samples read from stdin.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The monitored bearing.
+    #[command(flatten)]
+    pub bearing: BearingArgs,
+    /// The shaft speed, if the stream does not carry it.
+    #[command(flatten)]
+    pub speed: SpeedArgs,
+    /// Sample rate, Hz (needed for f32le; CSV and MCAP may carry it).
+    #[arg(long = "fs")]
+    pub fs_hz: Option<f64>,
+    /// Stream format: f32le (raw little-endian f32), csv, mcap.
+    #[arg(long, default_value = "f32le", value_parser = parse_format)]
+    pub format: StreamFormat,
+    /// The windows.
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Channel name (CSV column, MCAP channel).
+    #[arg(long)]
+    pub channel: Option<String>,
+    /// MCAP topic to read.
+    #[arg(long)]
+    pub topic: Option<String>,
+    /// Name of the sample field inside an MCAP message.
+    #[arg(long)]
+    pub field: Option<String>,
+    /// Accepted for symmetry with the other commands: the output is always JSON lines.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Analysis-window flags shared by `stream` and `diagnose`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct WindowArgs {
+    /// Analysis window, s.
+    #[arg(long = "window", value_name = "S", default_value_t = 1.0)]
+    pub window_s: f64,
+    /// Hop between windows, s (default: half the window).
+    #[arg(long = "hop", value_name = "S")]
+    pub hop_s: Option<f64>,
+}
+
+impl WindowArgs {
+    /// The library's window settings.
+    pub fn config(&self) -> StreamConfig {
+        StreamConfig {
+            window_s: self.window_s,
+            hop_s: self.hop_s,
+        }
+    }
+}
+
+fn parse_format(s: &str) -> Result<StreamFormat, String> {
+    s.parse()
+}
+
+/// Map a streaming error to the CLI's: an FFT failure is internal (exit 3), the rest is
+/// the input's (exit 2).
+pub(crate) fn stream_error(e: StreamError) -> anyhow::Error {
+    if let StreamError::Estimator {
+        window,
+        start_sample,
+        end_sample,
+        source,
+    } = e
+    {
+        return match source.downcast::<FeatureError>() {
+            Ok(fe) => classify(*fe).context(format!(
+                "window {window} (samples {start_sample}..{end_sample})"
+            )),
+            Err(other) => {
+                anyhow::anyhow!("window {window} (samples {start_sample}..{end_sample}): {other}")
+            }
+        };
+    }
+    e.into()
+}
+
+/// The bearing, the speed and the diagnoser for a stream with `meta`.
+pub(crate) fn make_diagnoser(
+    geometry: BearingGeometry,
+    speed_hz: Option<f64>,
+    src: &dyn SampleSource,
+    window: &WindowArgs,
+) -> Result<StreamingDiagnoser<BearingEstimator>> {
+    let meta = src.meta();
+    if speed_hz.or(meta.shaft_speed_hz).is_none() {
+        bail!(
+            "'{}': the stream carries no shaft speed (expected --rpm R or --speed W)",
+            meta.source
+        );
+    }
+    let mut config = DiagnosisConfig::new(geometry);
+    config.shaft_speed_hz = speed_hz;
+    StreamingDiagnoser::bearing(meta.clone(), window.config(), config)
+        .map_err(stream_error)
+        .with_context(|| format!("'{}'", meta.source))
+}
+
+fn running_json(r: &RunningEstimate) -> Value {
+    json!({
+        "fault": r.class,
+        "confidence": r.confidence,
+        "windows": r.windows,
+        "vote_share": r.vote_share,
+        "share_interval": r.share_interval,
+    })
+}
+
+/// The JSON of one window: the same for `stream` lines, `diagnose --json` `windows` and
+/// the MCAP `/diagnosis` messages.
+pub(crate) fn window_json(r: &WindowReport<Diagnosis>) -> Value {
+    let d = &r.estimate;
+    json!({
+        "type": "window",
+        "window": r.window,
+        "start_sample": r.start_sample,
+        "samples": r.samples,
+        "start_time_s": r.start_time_s,
+        "duration_s": r.duration_s,
+        "fault": d.fault,
+        "confidence": d.confidence,
+        "severity": d.severity,
+        "best_evidence": d.evidence.first(),
+        "shaft_speed_hz": d.shaft_speed_hz,
+        "kurtosis": d.time.kurtosis,
+        "rms": d.time.rms,
+        "running": running_json(&r.running),
+    })
+}
+
+/// The JSON of the summary line (and of `diagnose --json`'s `summary`).
+pub(crate) fn summary_json(
+    s: &StreamSummary<Diagnosis>,
+    sample_rate_hz: f64,
+    warnings: &[String],
+) -> Value {
+    let r = &s.running;
+    json!({
+        "type": "summary",
+        "samples": s.samples,
+        "sample_rate_hz": sample_rate_hz,
+        "windows": r.windows,
+        "window_samples": s.window_samples,
+        "hop_samples": s.hop_samples,
+        "unanalysed_tail_samples": s.unanalysed_tail_samples,
+        "fault": r.class,
+        "confidence": r.confidence,
+        "vote_share": r.vote_share,
+        "share_interval": r.share_interval,
+        "classes": r.classes,
+        "representative_window": s.representative.as_ref().map(|w| w.window),
+        "warnings": warnings,
+    })
+}
+
+/// Run `feeddiag stream`.
+///
+/// # Errors
+/// Bad flags or a malformed stream (exit 2, after the windows before the damage and a
+/// summary line marked `"complete": false`); an internal failure (exit 3).
+pub fn run(args: &Args) -> Result<()> {
+    let Some((_, geometry)) = args.bearing.resolve()? else {
+        bail!("stream needs the monitored bearing: --bearing NAME (see `feeddiag bearings`) or --balls/--ball-diameter/--pitch-diameter");
+    };
+    let speed = args.speed.shaft_hz()?;
+    let opts = ReadOptions {
+        channel: args.channel.clone(),
+        sample_rate_hz: args.fs_hz,
+        topic: args.topic.clone(),
+        field: args.field.clone(),
+    };
+    let mut src = open_stream(Box::new(std::io::stdin()), args.format, &opts, "stdin")?;
+    let mut diag = make_diagnoser(geometry, speed, src.as_ref(), &args.window)?;
+    let fs = src.meta().sample_rate_hz;
+    let mut out = std::io::stdout().lock();
+    let mut buf = Vec::with_capacity(READ_CHUNK);
+    let mut line = Vec::new();
+    let mut emit = |out: &mut std::io::StdoutLock, v: &Value| -> Result<()> {
+        line.clear();
+        serde_json::to_writer(&mut line, v)?;
+        line.push(b'\n');
+        out.write_all(&line)?;
+        out.flush()?;
+        Ok(())
+    };
+    let failure: Option<anyhow::Error> = loop {
+        buf.clear();
+        match src.read_chunk(&mut buf, READ_CHUNK) {
+            Ok(0) => break None,
+            Ok(_) => {}
+            Err(e) => break Some(e.into()),
+        }
+        match diag.push(&buf) {
+            Ok(windows) => {
+                for w in &windows {
+                    emit(&mut out, &window_json(w))?;
+                }
+            }
+            Err(e) => break Some(stream_error(e)),
+        }
+    };
+    let failure = match failure {
+        Some(e) => Some(e),
+        None => match diag.finish() {
+            Ok(windows) => {
+                for w in &windows {
+                    emit(&mut out, &window_json(w))?;
+                }
+                None
+            }
+            Err(e) => Some(stream_error(e)),
+        },
+    };
+    let mut summary = summary_json(&diag.summary(), fs, src.warnings());
+    summary["complete"] = json!(failure.is_none());
+    if let Some(e) = &failure {
+        summary["error"] = json!(format!("{e:#}"));
+    }
+    emit(&mut out, &summary)?;
+    match failure {
+        Some(e) => Err(e.context("stdin")),
+        None => Ok(()),
+    }
+}
+
+/// Schema name of the MCAP `/diagnosis` window messages.
+pub const DIAGNOSIS_SCHEMA_NAME: &str = "feeddiag.WindowDiagnosis";
+/// Schema name of the MCAP `/diagnosis/summary` message.
+pub const SUMMARY_SCHEMA_NAME: &str = "feeddiag.DiagnosisSummary";
+
+/// The JSON schema of a window message (see [`window_json`]).
+pub fn diagnosis_schema() -> Value {
+    let num = json!({"type": "number"});
+    let int = json!({"type": "integer"});
+    json!({
+        "title": DIAGNOSIS_SCHEMA_NAME,
+        "description": "The library-free bearing diagnosis of one analysis window; log_time is the time of the window's first sample",
+        "type": "object",
+        "properties": {
+            "type": {"type": "string", "const": "window"},
+            "window": int,
+            "start_sample": int,
+            "samples": int,
+            "start_time_s": num,
+            "duration_s": num,
+            "fault": {"type": "string", "enum": ["healthy", "outer_race", "inner_race", "rolling_element"]},
+            "confidence": num,
+            "severity": {"type": "object", "properties": {
+                "level": {"type": "string"}, "peak_db_above_floor": num, "kurtosis": num}},
+            "best_evidence": {"type": ["object", "null"]},
+            "shaft_speed_hz": num,
+            "kurtosis": num,
+            "rms": num,
+            "running": {"type": "object", "properties": {
+                "fault": {"type": ["string", "null"]}, "confidence": num, "windows": int,
+                "vote_share": num, "share_interval": {"type": "array", "items": num}}}
+        },
+        "required": ["window", "start_sample", "samples", "start_time_s", "fault", "confidence", "running"]
+    })
+}
+
+/// The JSON schema of the summary message (see [`summary_json`]).
+pub fn summary_schema() -> Value {
+    json!({
+        "title": SUMMARY_SCHEMA_NAME,
+        "description": "The running estimate at the end of the stream",
+        "type": "object",
+        "properties": {
+            "type": {"type": "string", "const": "summary"},
+            "samples": {"type": "integer"},
+            "windows": {"type": "integer"},
+            "fault": {"type": ["string", "null"]},
+            "confidence": {"type": "number"},
+            "classes": {"type": "array"}
+        },
+        "required": ["samples", "windows", "fault", "confidence"]
+    })
+}

@@ -1,0 +1,785 @@
+//! Streaming diagnosis: samples pushed in chunks of any size, one estimate per analysis
+//! window, and a running estimate that tightens as windows accumulate.
+//!
+//! Offline diagnosis of a file is a stream that happens to end (`feeddiag diagnose FILE`
+//! and `feeddiag stream < FILE` both go through [`StreamingDiagnoser`]), so the results
+//! cannot depend on how the samples were chunked: window `k` covers samples
+//! `[k·hop, k·hop + window)` by sample index alone, and is estimated the moment its last
+//! sample arrives, whatever the chunk boundaries.
+//!
+//! # Windows
+//! [`StreamConfig::default`]: 1 s windows with a 50 % hop (0.5 s). One second gives a
+//! 1 Hz envelope-spectrum resolution, enough to separate the BPFO/BPFI/2×BSF series of the
+//! catalogue bearings at shaft speeds above about 5 Hz, and holds tens of impacts of every
+//! series; the 50 % hop uses every sample in two windows. A stream that ends before its
+//! first window is complete is diagnosed whole, as one shorter window, at
+//! [`StreamingDiagnoser::finish`] (so a 0.3 s file still gets a diagnosis); otherwise the
+//! samples after the last complete window are not analysed (the summary counts them).
+//!
+//! # Memory
+//! A ring buffer of one window, one window record, the estimator's plans (built once), and
+//! per fault class a tally and the best window's estimate: nothing grows with the
+//! stream's length.
+//!
+//! # Running estimate
+//! Every window votes for its class with its confidence. The running verdict is the class
+//! with the largest summed confidence (ties: the class first in name order); its
+//! `confidence` is that class's share of the summed confidence times its windows' mean
+//! confidence; `share_interval` is the 95 % Wilson interval of the fraction of windows
+//! that class won, which narrows as 1/√n. See [`RunningEstimate`].
+//!
+//! # Plugging in an estimator
+//! [`WindowEstimator`] is the per-window step: [`BearingEstimator`] (the library-free
+//! envelope diagnosis of [`super::bearing`]) is the first; a signature-library matcher
+//! implements the same trait, with an estimate type that implements [`WindowEstimate`].
+
+use serde::Serialize;
+
+use super::bearing::{BearingDiagnoser, Diagnosis, DiagnosisConfig};
+use crate::features::{Analysis, FeatureError};
+use crate::record::{Record, RecordMeta};
+
+/// What a per-window estimate must tell the running estimate.
+pub trait WindowEstimate: Clone + Serialize {
+    /// The class the window votes for (`healthy`, `outer_race`, ...; for a library
+    /// matcher, e.g. a shape). A short, stable name.
+    fn class(&self) -> &str;
+    /// Confidence in that class, 0–1.
+    fn confidence(&self) -> f64;
+}
+
+/// The per-window step of a [`StreamingDiagnoser`]: planned for windows of one length and
+/// rate, called once per completed window.
+pub trait WindowEstimator {
+    /// The estimate of one window.
+    type Estimate: WindowEstimate;
+    /// Why a window could not be estimated.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// Estimate one window. `window.samples` has the planned length;
+    /// `window.meta` is the stream's metadata with `start_time_s` of the window's first
+    /// sample.
+    ///
+    /// # Errors
+    /// The estimator's own (wrong length, non-finite sample, unknown speed, ...).
+    fn estimate(&mut self, window: &Record) -> Result<Self::Estimate, Self::Error>;
+
+    /// The same estimator planned for windows of `len` samples (used once, for a stream
+    /// shorter than one window).
+    ///
+    /// # Errors
+    /// As the estimator's constructor (too short, ...).
+    fn replan(&self, len: usize) -> Result<Self, Self::Error>
+    where
+        Self: Sized;
+}
+
+/// Window length and hop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StreamConfig {
+    /// Window length, s. Default 1.
+    pub window_s: f64,
+    /// Hop between window starts, s; `None`: half the window. Default `None`.
+    pub hop_s: Option<f64>,
+}
+
+impl Default for StreamConfig {
+    fn default() -> Self {
+        StreamConfig {
+            window_s: 1.0,
+            hop_s: None,
+        }
+    }
+}
+
+impl StreamConfig {
+    /// Window and hop in samples at `sample_rate_hz`: `round(s · fs)`, at least 1.
+    ///
+    /// # Errors
+    /// [`StreamError::BadConfig`] for a non-finite or non-positive length, rate or hop, or
+    /// a window over [`MAX_WINDOW_LEN`] samples.
+    pub fn lengths(&self, sample_rate_hz: f64) -> Result<(usize, usize), StreamError> {
+        let bad = |what, got| StreamError::BadConfig {
+            what,
+            got,
+            expected: "a finite value > 0",
+        };
+        if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
+            return Err(bad("sample rate (Hz)", sample_rate_hz));
+        }
+        if !(self.window_s.is_finite() && self.window_s > 0.0) {
+            return Err(bad("window (s)", self.window_s));
+        }
+        let hop_s = self.hop_s.unwrap_or(self.window_s / 2.0);
+        if !(hop_s.is_finite() && hop_s > 0.0) {
+            return Err(bad("hop (s)", hop_s));
+        }
+        let w = (self.window_s * sample_rate_hz).round();
+        if w > MAX_WINDOW_LEN as f64 {
+            return Err(StreamError::BadConfig {
+                what: "window (samples)",
+                got: w,
+                expected: "at most 2^26 samples",
+            });
+        }
+        let h = (hop_s * sample_rate_hz).round().clamp(1.0, u32::MAX as f64);
+        Ok(((w as usize).max(1), h as usize))
+    }
+}
+
+/// Largest window, samples (2²⁶, 512 MiB of `f64` per buffer).
+pub const MAX_WINDOW_LEN: usize = 1 << 26;
+
+/// Why a stream could not be diagnosed.
+#[derive(Debug, thiserror::Error)]
+pub enum StreamError {
+    /// A setting outside its domain.
+    #[error("{what} = {got} (expected {expected})")]
+    BadConfig {
+        /// The setting.
+        what: &'static str,
+        /// The value given.
+        got: f64,
+        /// What was expected.
+        expected: &'static str,
+    },
+    /// A NaN or infinite sample.
+    #[error("sample {index} of the stream is {value} (expected a finite number)")]
+    NonFinite {
+        /// Index of the sample in the stream.
+        index: u64,
+        /// Its value.
+        value: f64,
+    },
+    /// The stream ended without a sample.
+    #[error("the stream has no samples (expected at least one window)")]
+    Empty,
+    /// Samples pushed after [`StreamingDiagnoser::finish`].
+    #[error("samples pushed after the stream was finished")]
+    Finished,
+    /// The estimator refused a window.
+    #[error("window {window} (samples {start_sample}..{end_sample}): {source}")]
+    Estimator {
+        /// Index of the window.
+        window: u64,
+        /// Its first sample.
+        start_sample: u64,
+        /// One past its last sample.
+        end_sample: u64,
+        /// The estimator's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+/// One window's estimate and where it lies in the stream.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowReport<T> {
+    /// Index of the window, from 0.
+    pub window: u64,
+    /// Index of its first sample in the stream.
+    pub start_sample: u64,
+    /// Its length, samples.
+    pub samples: usize,
+    /// Time of its first sample, s (the stream's `start_time_s` plus `start_sample / fs`).
+    pub start_time_s: f64,
+    /// Its length, s.
+    pub duration_s: f64,
+    /// The estimator's output.
+    pub estimate: T,
+    /// The running estimate over this window and all before it.
+    pub running: RunningEstimate,
+}
+
+/// The running tally of one class.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClassTally {
+    /// The class.
+    pub class: String,
+    /// Windows that voted for it.
+    pub windows: u64,
+    /// Their summed confidence.
+    pub score: f64,
+    /// Their mean confidence, 0–1.
+    pub mean_confidence: f64,
+}
+
+/// The running estimate over the windows so far (see the module documentation).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunningEstimate {
+    /// Windows estimated so far.
+    pub windows: u64,
+    /// The leading class; `None` before the first window.
+    pub class: Option<String>,
+    /// Its confidence-weighted vote share times its mean confidence, 0–1.
+    pub confidence: f64,
+    /// Its share of the summed confidence, 0–1.
+    pub vote_share: f64,
+    /// 95 % Wilson interval of the fraction of windows it won, `[low, high]`.
+    pub share_interval: [f64; 2],
+    /// Every class seen, in name order.
+    pub classes: Vec<ClassTally>,
+}
+
+/// The end of a stream: the running estimate and what it rests on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StreamSummary<T> {
+    /// Samples pushed.
+    pub samples: u64,
+    /// Planned window length, samples.
+    pub window_samples: usize,
+    /// Hop, samples.
+    pub hop_samples: usize,
+    /// Samples after the end of the last window, which no window covered (0 when the
+    /// whole stream was one short window).
+    pub unanalysed_tail_samples: u64,
+    /// The final running estimate.
+    pub running: RunningEstimate,
+    /// The most confident window of the verdict class (the first on ties): its evidence
+    /// stands for the stream's.
+    pub representative: Option<WindowReport<T>>,
+}
+
+#[derive(Debug, Clone)]
+struct Tally<T> {
+    class: String,
+    windows: u64,
+    score: f64,
+    best_confidence: f64,
+    best: Option<WindowReport<T>>,
+}
+
+/// The streaming diagnoser: push samples, get one [`WindowReport`] per completed window.
+///
+/// ```
+/// use feeddiag::diagnose::bearing::DiagnosisConfig;
+/// use feeddiag::diagnose::stream::{StreamConfig, StreamingDiagnoser};
+/// use feeddiag::machine::catalogue::lookup;
+/// use feeddiag::record::RecordMeta;
+///
+/// let mut meta = RecordMeta::new(2000.0, "x");
+/// meta.shaft_speed_hz = Some(25.0);
+/// let cfg = DiagnosisConfig::new(lookup("skf-6205").unwrap().geometry);
+/// let mut d = StreamingDiagnoser::bearing(meta, StreamConfig::default(), cfg).unwrap();
+/// let x: Vec<f64> = (0..3000).map(|i| (i as f64 * 0.37).sin()).collect();
+/// let mut windows = d.push(&x).unwrap(); // 0-1 s and 0.5-1.5 s
+/// windows.extend(d.finish().unwrap());
+/// assert_eq!(windows.len(), 2);
+/// assert_eq!(d.summary().running.windows, 2);
+/// ```
+#[derive(Debug)]
+pub struct StreamingDiagnoser<E: WindowEstimator> {
+    estimator: E,
+    window_len: usize,
+    hop: usize,
+    sample_rate_hz: f64,
+    start_time_s: f64,
+    /// Sample `i` of the stream is at `ring[i % window_len]`.
+    ring: Vec<f64>,
+    window: Record,
+    total: u64,
+    next_start: u64,
+    windows: u64,
+    tallies: Vec<Tally<E::Estimate>>,
+    finished: bool,
+    short_window: bool,
+}
+
+/// The library-free bearing diagnosis ([`BearingDiagnoser`]) as a [`WindowEstimator`].
+#[derive(Debug)]
+pub struct BearingEstimator {
+    config: DiagnosisConfig,
+    sample_rate_hz: f64,
+    inner: BearingDiagnoser,
+}
+
+impl BearingEstimator {
+    /// Plan for windows of `len` samples at `sample_rate_hz`.
+    ///
+    /// # Errors
+    /// As [`BearingDiagnoser::new`].
+    pub fn new(
+        config: DiagnosisConfig,
+        sample_rate_hz: f64,
+        len: usize,
+    ) -> Result<Self, FeatureError> {
+        let inner = BearingDiagnoser::new(config.clone(), sample_rate_hz, len)?;
+        Ok(BearingEstimator {
+            config,
+            sample_rate_hz,
+            inner,
+        })
+    }
+
+    /// The analysis behind a spectrum of the last window (see
+    /// [`BearingDiagnoser::analysis`]).
+    pub fn analysis(&self, spectrum: &str) -> &Analysis {
+        self.inner.analysis(spectrum)
+    }
+}
+
+impl WindowEstimate for Diagnosis {
+    fn class(&self) -> &str {
+        self.fault.as_str()
+    }
+    fn confidence(&self) -> f64 {
+        self.confidence
+    }
+}
+
+impl WindowEstimator for BearingEstimator {
+    type Estimate = Diagnosis;
+    type Error = FeatureError;
+
+    fn estimate(&mut self, window: &Record) -> Result<Diagnosis, FeatureError> {
+        self.inner.diagnose(window)
+    }
+
+    fn replan(&self, len: usize) -> Result<Self, FeatureError> {
+        BearingEstimator::new(self.config.clone(), self.sample_rate_hz, len)
+    }
+}
+
+impl StreamingDiagnoser<BearingEstimator> {
+    /// A bearing diagnoser for a stream with metadata `meta` (sample rate, shaft speed
+    /// unless `diagnosis.shaft_speed_hz` overrides it, units, source).
+    ///
+    /// # Errors
+    /// [`StreamError::BadConfig`] for bad window settings; [`StreamError::Estimator`]
+    /// (window 0) if the bearing diagnosis cannot be planned for the window (too short,
+    /// ...).
+    pub fn bearing(
+        meta: RecordMeta,
+        stream: StreamConfig,
+        diagnosis: DiagnosisConfig,
+    ) -> Result<Self, StreamError> {
+        let (w, _) = stream.lengths(meta.sample_rate_hz)?;
+        let est = BearingEstimator::new(diagnosis, meta.sample_rate_hz, w).map_err(|e| {
+            StreamError::Estimator {
+                window: 0,
+                start_sample: 0,
+                end_sample: w as u64,
+                source: Box::new(e),
+            }
+        })?;
+        StreamingDiagnoser::new(meta, stream, est)
+    }
+}
+
+impl<E: WindowEstimator> StreamingDiagnoser<E> {
+    /// A diagnoser over `estimator`, which must be planned for windows of
+    /// `stream.lengths(meta.sample_rate_hz).0` samples at `meta.sample_rate_hz`.
+    ///
+    /// # Errors
+    /// [`StreamError::BadConfig`] for bad window settings or sample rate.
+    pub fn new(meta: RecordMeta, stream: StreamConfig, estimator: E) -> Result<Self, StreamError> {
+        let (window_len, hop) = stream.lengths(meta.sample_rate_hz)?;
+        let mut wmeta = meta;
+        wmeta.warnings.clear();
+        let start_time_s = wmeta.start_time_s;
+        Ok(StreamingDiagnoser {
+            estimator,
+            window_len,
+            hop,
+            sample_rate_hz: wmeta.sample_rate_hz,
+            start_time_s,
+            ring: vec![0.0; window_len],
+            window: Record::new(vec![0.0; window_len], wmeta),
+            total: 0,
+            next_start: 0,
+            windows: 0,
+            tallies: Vec::new(),
+            finished: false,
+            short_window: false,
+        })
+    }
+
+    /// Window length, samples.
+    pub fn window_len(&self) -> usize {
+        self.window_len
+    }
+
+    /// Hop, samples.
+    pub fn hop(&self) -> usize {
+        self.hop
+    }
+
+    /// Samples pushed so far.
+    pub fn samples_pushed(&self) -> u64 {
+        self.total
+    }
+
+    /// The estimator (for its last analysis, say).
+    pub fn estimator(&self) -> &E {
+        &self.estimator
+    }
+
+    /// Push a chunk of samples (any length, 0 included); returns the windows completed by
+    /// it, in order.
+    ///
+    /// # Errors
+    /// [`StreamError::NonFinite`] at the first NaN or infinity (the samples before it are
+    /// taken, with the windows they complete lost to the error only if the estimator
+    /// also failed); [`StreamError::Estimator`] if a window cannot be estimated;
+    /// [`StreamError::Finished`] after [`StreamingDiagnoser::finish`].
+    pub fn push(&mut self, chunk: &[f64]) -> Result<Vec<WindowReport<E::Estimate>>, StreamError> {
+        let mut out = Vec::new();
+        self.push_with(chunk, |r| out.push(r))?;
+        Ok(out)
+    }
+
+    /// As [`StreamingDiagnoser::push`], handing each completed window to `sink` instead of
+    /// collecting them (no allocation per push).
+    ///
+    /// # Errors
+    /// As [`StreamingDiagnoser::push`].
+    pub fn push_with(
+        &mut self,
+        chunk: &[f64],
+        mut sink: impl FnMut(WindowReport<E::Estimate>),
+    ) -> Result<(), StreamError> {
+        if self.finished {
+            return Err(StreamError::Finished);
+        }
+        let w = self.window_len as u64;
+        let mut rest = chunk;
+        while !rest.is_empty() {
+            // Take samples up to the end of the next window (or all of them).
+            let end = self.next_start + w;
+            let room = end.saturating_sub(self.total).max(1);
+            let k = usize::try_from(room).unwrap_or(usize::MAX).min(rest.len());
+            let (take, after) = rest.split_at(k);
+            for &v in take {
+                if !v.is_finite() {
+                    return Err(StreamError::NonFinite {
+                        index: self.total,
+                        value: v,
+                    });
+                }
+                let pos = (self.total % w) as usize;
+                self.ring[pos] = v;
+                self.total += 1;
+            }
+            rest = after;
+            if self.total == end {
+                sink(self.emit(self.next_start, self.window_len)?);
+                self.next_start += self.hop as u64;
+            }
+        }
+        Ok(())
+    }
+
+    /// Estimate the window of `len` samples from `start` (all in the ring).
+    fn emit(&mut self, start: u64, len: usize) -> Result<WindowReport<E::Estimate>, StreamError> {
+        let w = self.window_len;
+        let s = (start % w as u64) as usize;
+        let samples = &mut self.window.samples;
+        samples.resize(len, 0.0);
+        // Samples start..start+len lie at ring[s..] then ring[..].
+        let first = (w - s).min(len);
+        samples[..first].copy_from_slice(&self.ring[s..s + first]);
+        samples[first..].copy_from_slice(&self.ring[..len - first]);
+        let start_time_s = self.start_time_s + start as f64 / self.sample_rate_hz;
+        self.window.meta.start_time_s = start_time_s;
+        let estimate =
+            self.estimator
+                .estimate(&self.window)
+                .map_err(|e| StreamError::Estimator {
+                    window: self.windows,
+                    start_sample: start,
+                    end_sample: start + len as u64,
+                    source: Box::new(e),
+                })?;
+        let class = estimate.class().to_string();
+        let c = estimate.confidence();
+        let c = if c.is_finite() {
+            c.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        self.windows += 1;
+        let idx = match self.tallies.iter().position(|t| t.class == class) {
+            Some(i) => i,
+            None => {
+                self.tallies.push(Tally {
+                    class,
+                    windows: 0,
+                    score: 0.0,
+                    best_confidence: f64::NEG_INFINITY,
+                    best: None,
+                });
+                self.tallies.len() - 1
+            }
+        };
+        let t = &mut self.tallies[idx];
+        t.windows += 1;
+        t.score += c;
+        let is_best = c > t.best_confidence;
+        let report = WindowReport {
+            window: self.windows - 1,
+            start_sample: start,
+            samples: len,
+            start_time_s,
+            duration_s: len as f64 / self.sample_rate_hz,
+            estimate,
+            running: self.running(),
+        };
+        if is_best {
+            let t = &mut self.tallies[idx];
+            t.best_confidence = c;
+            t.best = Some(report.clone());
+        }
+        Ok(report)
+    }
+
+    /// End the stream. If no window was completed, the samples pushed are diagnosed as
+    /// one shorter window (returned); otherwise nothing more is estimated. Idempotent.
+    ///
+    /// # Errors
+    /// [`StreamError::Empty`] if no sample was pushed; [`StreamError::Estimator`] if the
+    /// short stream cannot be diagnosed (e.g. fewer samples than the spectral minimum).
+    pub fn finish(&mut self) -> Result<Vec<WindowReport<E::Estimate>>, StreamError> {
+        if self.finished {
+            return Ok(Vec::new());
+        }
+        self.finished = true;
+        if self.total == 0 {
+            return Err(StreamError::Empty);
+        }
+        if self.windows > 0 {
+            return Ok(Vec::new());
+        }
+        // total < window_len: the whole stream is in ring[..total].
+        let len = usize::try_from(self.total).unwrap_or(self.window_len);
+        let est = self
+            .estimator
+            .replan(len)
+            .map_err(|e| StreamError::Estimator {
+                window: 0,
+                start_sample: 0,
+                end_sample: self.total,
+                source: Box::new(e),
+            })?;
+        // The stream is over: the short plan replaces the full one, so that `estimator()`
+        // reports the analysis of this last window.
+        self.estimator = est;
+        self.short_window = true;
+        let r = self.emit(0, len);
+        Ok(vec![r?])
+    }
+
+    /// The running estimate over the windows so far.
+    pub fn running(&self) -> RunningEstimate {
+        let total_score: f64 = self.tallies.iter().map(|t| t.score).sum();
+        let mut order: Vec<&Tally<E::Estimate>> = self.tallies.iter().collect();
+        order.sort_by(|a, b| a.class.cmp(&b.class));
+        let classes: Vec<ClassTally> = order
+            .iter()
+            .map(|t| ClassTally {
+                class: t.class.clone(),
+                windows: t.windows,
+                score: t.score,
+                mean_confidence: t.score / t.windows.max(1) as f64,
+            })
+            .collect();
+        // Largest score; ties go to the first in name order.
+        let lead = order
+            .iter()
+            .copied()
+            .fold(None::<&Tally<E::Estimate>>, |best, t| match best {
+                Some(b) if b.score >= t.score => Some(b),
+                _ => Some(t),
+            });
+        let n = self.windows;
+        match lead {
+            None => RunningEstimate {
+                windows: n,
+                class: None,
+                confidence: 0.0,
+                vote_share: 0.0,
+                share_interval: [0.0, 1.0],
+                classes,
+            },
+            Some(t) => {
+                let share = if total_score > 0.0 {
+                    t.score / total_score
+                } else {
+                    t.windows as f64 / n.max(1) as f64
+                };
+                let mean = t.score / t.windows.max(1) as f64;
+                RunningEstimate {
+                    windows: n,
+                    class: Some(t.class.clone()),
+                    confidence: (share * mean).clamp(0.0, 1.0),
+                    vote_share: share,
+                    share_interval: wilson(t.windows, n),
+                    classes,
+                }
+            }
+        }
+    }
+
+    /// The summary so far (final after [`StreamingDiagnoser::finish`]).
+    pub fn summary(&self) -> StreamSummary<E::Estimate> {
+        let running = self.running();
+        let representative = running
+            .class
+            .as_ref()
+            .and_then(|c| self.tallies.iter().find(|t| &t.class == c))
+            .and_then(|t| t.best.clone());
+        let covered = if self.short_window || self.windows == 0 {
+            self.total
+        } else {
+            // The last window started at next_start - hop.
+            (self.next_start - self.hop as u64) + self.window_len as u64
+        };
+        StreamSummary {
+            samples: self.total,
+            window_samples: self.window_len,
+            hop_samples: self.hop,
+            unanalysed_tail_samples: self.total.saturating_sub(covered),
+            running,
+            representative,
+        }
+    }
+}
+
+/// 95 % Wilson score interval of `k` successes in `n` trials.
+fn wilson(k: u64, n: u64) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2n = z * z / n;
+    let centre = (p + z2n / 2.0) / (1.0 + z2n);
+    let half = z * (p * (1.0 - p) / n + z2n / (4.0 * n)).sqrt() / (1.0 + z2n);
+    [(centre - half).max(0.0), (centre + half).min(1.0)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Votes by the sign of the window's mean; records every window it saw.
+    #[derive(Debug, Clone, Serialize)]
+    struct Sign {
+        class: &'static str,
+        first: f64,
+        len: usize,
+    }
+    impl WindowEstimate for Sign {
+        fn class(&self) -> &str {
+            self.class
+        }
+        fn confidence(&self) -> f64 {
+            0.5
+        }
+    }
+    #[derive(Debug)]
+    struct SignEst;
+    impl WindowEstimator for SignEst {
+        type Estimate = Sign;
+        type Error = FeatureError;
+        fn estimate(&mut self, w: &Record) -> Result<Sign, FeatureError> {
+            let m: f64 = w.samples.iter().sum();
+            Ok(Sign {
+                class: if m >= 0.0 { "pos" } else { "neg" },
+                first: w.samples[0],
+                len: w.len(),
+            })
+        }
+        fn replan(&self, _len: usize) -> Result<Self, FeatureError> {
+            Ok(SignEst)
+        }
+    }
+
+    fn diag(window_s: f64, hop_s: f64) -> StreamingDiagnoser<SignEst> {
+        let cfg = StreamConfig {
+            window_s,
+            hop_s: Some(hop_s),
+        };
+        StreamingDiagnoser::new(RecordMeta::new(10.0, "x"), cfg, SignEst).unwrap()
+    }
+
+    #[test]
+    fn windows_by_index_with_hops_shorter_and_longer_than_the_window() {
+        let x: Vec<f64> = (0..100).map(f64::from).collect();
+        for (w, h) in [(1.0, 0.5), (1.0, 1.0), (1.0, 2.5), (0.1, 0.1), (3.0, 0.1)] {
+            let mut d = diag(w, h);
+            let (wl, hl) = (d.window_len(), d.hop());
+            let r = d.push(&x).unwrap();
+            let want: Vec<f64> = (0..)
+                .map(|k| (k * hl) as f64)
+                .take_while(|&s| s as usize + wl <= 100)
+                .collect();
+            let got: Vec<f64> = r.iter().map(|r| r.estimate.first).collect();
+            assert_eq!(got, want, "w {w} h {h}");
+            assert!(r.iter().all(|r| r.estimate.len == wl));
+        }
+    }
+
+    #[test]
+    fn short_stream_is_one_window_and_empty_is_an_error() {
+        let mut d = diag(1.0, 0.5);
+        assert!(d.push(&[1.0, 2.0, 3.0]).unwrap().is_empty());
+        let r = d.finish().unwrap();
+        assert_eq!(r.len(), 1);
+        assert_eq!(r[0].estimate.len, 3);
+        assert!(d.finish().unwrap().is_empty());
+        assert!(matches!(d.push(&[1.0]), Err(StreamError::Finished)));
+        let mut e = diag(1.0, 0.5);
+        assert!(matches!(e.finish(), Err(StreamError::Empty)));
+    }
+
+    #[test]
+    fn non_finite_is_named_by_index() {
+        let mut d = diag(1.0, 0.5);
+        d.push(&[1.0; 7]).unwrap();
+        let e = d.push(&[1.0, f64::NAN]).unwrap_err();
+        assert!(matches!(e, StreamError::NonFinite { index: 8, .. }), "{e}");
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        for (w, h) in [(0.0, 0.5), (f64::NAN, 0.5), (1.0, -1.0), (1e12, 1.0)] {
+            let cfg = StreamConfig {
+                window_s: w,
+                hop_s: Some(h),
+            };
+            assert!(matches!(
+                cfg.lengths(10.0),
+                Err(StreamError::BadConfig { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn running_estimate_votes_and_tightens() {
+        let mut d = diag(1.0, 1.0);
+        let mut x = vec![1.0; 70];
+        x.extend([-1.0; 30]);
+        d.push(&x).unwrap();
+        let r = d.running();
+        assert_eq!(r.windows, 10);
+        assert_eq!(r.class.as_deref(), Some("pos"));
+        assert!((r.vote_share - 0.7).abs() < 1e-12);
+        let narrow = {
+            let mut d = diag(1.0, 1.0);
+            for _ in 0..10 {
+                d.push(&x).unwrap();
+            }
+            d.running().share_interval
+        };
+        assert!(narrow[1] - narrow[0] < r.share_interval[1] - r.share_interval[0]);
+        assert_eq!(d.summary().representative.unwrap().window, 0);
+    }
+
+    #[test]
+    fn wilson_bounds() {
+        assert_eq!(wilson(0, 0), [0.0, 1.0]);
+        let [lo, hi] = wilson(5, 10);
+        assert!(lo < 0.5 && hi > 0.5 && lo > 0.2 && hi < 0.8);
+    }
+}
