@@ -63,12 +63,13 @@ struct McapSink<'a, W: std::io::Write> {
     diagnosis: u16,
 }
 
-/// Read `src` to its end through `diag`, collecting the window JSON (and writing samples
-/// and windows to `mcap`).
+/// Read `src` to its end through `diag`, collecting the window JSON if `keep` (and
+/// writing samples and windows to `mcap`).
 fn run_stream<W: std::io::Write>(
     src: &mut dyn SampleSource,
     diag: &mut StreamingDiagnoser<BearingEstimator>,
     windows: &mut Vec<serde_json::Value>,
+    keep: bool,
     mut mcap: Option<&mut McapSink<'_, W>>,
 ) -> Result<()> {
     let mut buf = Vec::with_capacity(READ_CHUNK);
@@ -79,7 +80,9 @@ fn run_stream<W: std::io::Write>(
                 let t = m.vibration.time_ns(r.start_sample);
                 m.writer.write_json(m.diagnosis, t, &v)?;
             }
-            windows.push(v);
+            if keep {
+                windows.push(v);
+            }
         }
         Ok(())
     };
@@ -134,9 +137,11 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let meta = src.meta().clone();
     let mut diag = make_diagnoser(geometry, speed, src.as_ref(), &args.window)?;
+    // The per-window JSON is kept only for --json (a day of 1 s windows is 170 000 of them).
     let mut windows: Vec<serde_json::Value> = Vec::new();
+    let keep = args.json;
     match &args.mcap_out {
-        None => run_stream::<std::io::Sink>(src.as_mut(), &mut diag, &mut windows, None)?,
+        None => run_stream::<std::io::Sink>(src.as_mut(), &mut diag, &mut windows, keep, None)?,
         Some(out) => {
             // Errors of the input are kept aside so that they keep their kind (exit 2).
             let mut failure: Option<anyhow::Error> = None;
@@ -168,7 +173,9 @@ pub fn run(args: &Args) -> Result<()> {
                     vibration: &mut ch,
                     diagnosis: id,
                 };
-                if let Err(e) = run_stream(src.as_mut(), &mut diag, &mut windows, Some(&mut sink)) {
+                if let Err(e) =
+                    run_stream(src.as_mut(), &mut diag, &mut windows, keep, Some(&mut sink))
+                {
                     failure = Some(e);
                     return Err(std::io::Error::other("input failed"));
                 }
@@ -179,7 +186,7 @@ pub fn run(args: &Args) -> Result<()> {
                     "fault".into(),
                     summary["fault"].as_str().unwrap_or("none").to_string(),
                 );
-                dmeta.insert("windows".into(), windows.len().to_string());
+                dmeta.insert("windows".into(), diag.summary().running.windows.to_string());
                 mw.write_metadata("feeddiag.diagnosis", dmeta)?;
                 mw.finish()?;
                 Ok(())
