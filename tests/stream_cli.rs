@@ -281,6 +281,39 @@ fn damaged_mcap_exits_2_saying_which() {
 }
 
 #[test]
+fn windows_before_a_bad_sample_are_printed() {
+    // 1.2 s of samples, then a NaN in the same pipe write: window 0 (0-1 s) is printed,
+    // then a summary marked incomplete naming the sample, and exit 2.
+    let rec = record(1.2);
+    let mut raw: Vec<u8> = rec
+        .samples
+        .iter()
+        .flat_map(|&v| (v as f32).to_le_bytes())
+        .collect();
+    raw.extend(f32::NAN.to_le_bytes());
+    let out = piped(
+        &[
+            "stream",
+            "--fs",
+            "12000",
+            "--rpm",
+            "1797",
+            "--bearing",
+            "skf-6205",
+        ],
+        &raw,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let v = lines(&out);
+    assert_eq!(v.len(), 2, "{v:?}");
+    assert_eq!(v[0]["window"], 0);
+    assert_eq!(v[1]["complete"], false);
+    assert_eq!(v[1]["samples"], rec.len());
+    let err = v[1]["error"].as_str().unwrap();
+    assert!(err.contains(&format!("sample {}", rec.len())), "{err}");
+}
+
+#[test]
 fn bad_streams_exit_2() {
     let expect = |args: &[&str], stdin: &[u8], what: &str| {
         let out = piped(args, stdin);

@@ -215,18 +215,22 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let failure: Option<anyhow::Error> = loop {
         buf.clear();
-        match src.read_chunk(&mut buf, READ_CHUNK) {
-            Ok(0) => break None,
-            Ok(_) => {}
-            Err(e) => break Some(e.into()),
+        // On a read error, the samples the source appended before it are still used.
+        let read = src.read_chunk(&mut buf, READ_CHUNK);
+        if matches!(read, Ok(0)) {
+            break None;
         }
-        match diag.push(&buf) {
-            Ok(windows) => {
-                for w in &windows {
-                    emit(&mut out, &window_json(w))?;
-                }
-            }
-            Err(e) => break Some(stream_error(e)),
+        // Windows completed before an error in this chunk are still printed.
+        let mut done = Vec::new();
+        let pushed = diag.push_with(&buf, |w| done.push(w));
+        for w in &done {
+            emit(&mut out, &window_json(w))?;
+        }
+        if let Err(e) = pushed {
+            break Some(stream_error(e));
+        }
+        if let Err(e) = read {
+            break Some(e.into());
         }
     };
     let failure = match failure {

@@ -419,8 +419,9 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
     ///
     /// # Errors
     /// [`StreamError::NonFinite`] at the first NaN or infinity (the samples before it are
-    /// taken, with the windows they complete lost to the error only if the estimator
-    /// also failed); [`StreamError::Estimator`] if a window cannot be estimated;
+    /// taken; windows they completed in this chunk are dropped with the `Err`, while
+    /// [`StreamingDiagnoser::push_with`] has handed them out already);
+    /// [`StreamError::Estimator`] if a window cannot be estimated;
     /// [`StreamError::Finished`] after [`StreamingDiagnoser::finish`].
     pub fn push(&mut self, chunk: &[f64]) -> Result<Vec<WindowReport<E::Estimate>>, StreamError> {
         let mut out = Vec::new();
