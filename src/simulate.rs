@@ -174,6 +174,25 @@ impl Trajectory {
         });
         meta.source = "simulation".into();
         meta.start_time_s = self.start_s;
+        let a = &mut meta.attributes;
+        a.insert("machine".into(), problem.machine.name.clone());
+        a.insert(
+            "sensor".into(),
+            format!("model: {quantity:?} of x = q3 (Eq 33), the nut, feed removed").to_lowercase(),
+        );
+        a.insert("motor_speed_rad_s".into(), op.motor_speed_rad_s.to_string());
+        a.insert(
+            "nut_start_m".into(),
+            problem.machine.screw.nut_start_m.to_string(),
+        );
+        a.insert(
+            "worktable_mounted".into(),
+            problem.machine.nut.worktable_mounted.to_string(),
+        );
+        a.insert(
+            "defects".into(),
+            serde_json::to_string(&problem.defects).unwrap_or_default(),
+        );
         Some(Record::new(samples, meta))
     }
 }
