@@ -14,6 +14,7 @@ pub mod convert;
 pub mod diagnose;
 pub mod features;
 pub mod input;
+pub mod library;
 mod machine;
 mod plot;
 mod progress;
@@ -49,6 +50,8 @@ enum Command {
     Version,
     /// Convert a recording between MCAP, WAV and CSV (or from MAT), bit-exact.
     Convert(convert::Args),
+    /// Signature libraries: build (in shards, resumably), merge, info.
+    Library(library::Args),
 }
 
 /// An error that is the engine's fault, not the input's: exit status 3.
@@ -107,5 +110,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Convert(args) => convert::run(&args),
+        Command::Library(a) => library::run(&a),
     }
 }

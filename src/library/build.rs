@@ -1,0 +1,392 @@
+//! Building a library: every point of a grid (or of one shard of it) simulated, given
+//! measurement noise if the grid asks, and passed through the same [`FeatureExtractor`]
+//! as a measured record; every cell's resonances located on an up-sweep typed against
+//! the healthy curve.
+//!
+//! Parallel with rayon over cells and, inside a cell, over its points and its sweep.
+//! Finished cells go to the [journal](super::journal) as they complete, in whatever
+//! order; the library file is written at the end, in grid order, so its bytes depend on
+//! neither the thread count nor the scheduling nor interruptions.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::format::{self, EntryLine, Header, ResonanceSummary};
+use super::journal::{journal_path, CellRecord, Journal, JournalHeader, JOURNAL_FORMAT};
+use super::shard::Shard;
+use super::spec::{point_seed, Grid};
+use super::LibraryError;
+use crate::features::{FeatureExtractor, FeatureSchema};
+use crate::response::{study, Directions, SweepSpec, WindowRule};
+use crate::simulate::simulate;
+use crate::solve::Method;
+
+/// How to build.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BuildOptions {
+    /// The part of the grid to build. Default the whole grid.
+    pub shard: Shard,
+    /// Continue from the journal of an interrupted build of the same grid and shard.
+    /// Default false (an existing journal is then an error).
+    pub resume: bool,
+    /// Worker threads; `None` (default) uses rayon's global pool (all cores).
+    pub threads: Option<usize>,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            shard: Shard::WHOLE,
+            resume: false,
+            threads: None,
+        }
+    }
+}
+
+/// What a build did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BuildReport {
+    /// The library written.
+    pub output: PathBuf,
+    /// The shard built.
+    pub shard: Shard,
+    /// Cells of the shard.
+    pub cells: usize,
+    /// Cells taken from the journal of an earlier run.
+    pub cells_resumed: usize,
+    /// Entries written (grid points of the shard).
+    pub entries: usize,
+    /// Wall time of this run, s.
+    pub elapsed_s: f64,
+}
+
+/// What every point needs: the grid's feature schema and the stored subset of it.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Every feature the extractor gives.
+    pub full: Arc<FeatureSchema>,
+    /// Positions in `full` of the kept features, ascending.
+    pub kept: Vec<usize>,
+    /// The kept features' schema (stored in the header).
+    pub schema: FeatureSchema,
+}
+
+impl Plan {
+    /// The plan of `grid`.
+    ///
+    /// # Errors
+    /// [`LibraryError::Grid`] for a `features.keep` pattern that matches nothing or a
+    /// feature configuration the extractor rejects.
+    pub fn new(grid: &Grid) -> Result<Self, LibraryError> {
+        let ex = extractor(grid).map_err(|e| LibraryError::grid("features", e.to_string()))?;
+        let full = Arc::clone(ex.schema());
+        let spec = &grid.spec.features;
+        for p in &spec.keep {
+            let probe = super::spec::FeatureSpec {
+                keep: vec![p.clone()],
+                ..spec.clone()
+            };
+            if !full.names.iter().any(|n| probe.keeps(n)) {
+                return Err(LibraryError::grid(
+                    "features.keep",
+                    format!(
+                        "'{p}' matches no feature (the features are: {})",
+                        full.names.join(", ")
+                    ),
+                ));
+            }
+        }
+        let kept: Vec<usize> = (0..full.len())
+            .filter(|&i| spec.keeps(&full.names[i]))
+            .collect();
+        let schema = FeatureSchema {
+            names: kept.iter().map(|&i| full.names[i].clone()).collect(),
+            units: kept.iter().map(|&i| full.units[i].clone()).collect(),
+        };
+        Ok(Plan { full, kept, schema })
+    }
+
+    /// The header of a library of `grid` (or of `shard` of it).
+    pub fn header(&self, grid: &Grid, shard: Shard) -> Header {
+        Header::for_grid(grid, self.schema.clone(), Some(shard))
+    }
+}
+
+fn extractor(grid: &Grid) -> Result<FeatureExtractor, crate::features::FeatureError> {
+    FeatureExtractor::new(
+        grid.feature_config(),
+        grid.spec.simulation.sample_rate_hz,
+        grid.window_samples(),
+        &grid.spec.simulation.quantity.units(),
+    )
+}
+
+fn describe(grid: &Grid, index: usize) -> String {
+    let at = grid.locate(index);
+    let (node, speed) = grid.cell(at.cell);
+    format!(
+        "{} depth {} mm length {} mm width {} mm, {speed} rad/s, {} Hz, {} N",
+        node.shape.name(),
+        node.depth_mm,
+        node.length_mm,
+        node.width_mm,
+        grid.excitations_hz[at.excitation],
+        grid.forces_n[at.force]
+    )
+}
+
+/// The entry of point `index`.
+///
+/// # Errors
+/// [`LibraryError::Point`] when the simulation or the features fail.
+pub fn build_point(grid: &Grid, plan: &Plan, index: usize) -> Result<EntryLine, LibraryError> {
+    let fail = |message: String| LibraryError::Point {
+        index,
+        what: describe(grid, index),
+        message,
+    };
+    let at = grid.locate(index);
+    let (node, speed) = grid.cell(at.cell);
+    let excitation_hz = grid.excitations_hz[at.excitation];
+    let force_n = grid.forces_n[at.force];
+    let problem = grid.problem(node, speed, excitation_hz, force_n);
+    let quantity = grid.spec.simulation.quantity;
+    let traj = simulate(&problem, &grid.simulation_spec()).map_err(|e| fail(e.to_string()))?;
+    let mut record = traj
+        .record(&problem, quantity)
+        .ok_or_else(|| LibraryError::Internal {
+            message: format!("point {index}: the simulation did not produce {quantity:?}"),
+        })?;
+    let noise_seed = grid.spec.noise.as_ref().map(|n| {
+        let seed = point_seed(n.seed, index);
+        crate::noise::add_noise(&mut record.samples, n.snr_db, seed);
+        seed
+    });
+    let mut ex = extractor(grid).map_err(|e| fail(e.to_string()))?;
+    let v = ex.extract(&record).map_err(|e| fail(e.to_string()))?;
+    let values = v.values();
+    Ok(EntryLine {
+        index,
+        shape: node.shape,
+        depth_mm: node.depth_mm,
+        length_mm: node.length_mm,
+        width_mm: node.width_mm,
+        speed_rad_s: speed,
+        excitation_hz,
+        force_n,
+        quantity,
+        noise_seed,
+        features: plan
+            .kept
+            .iter()
+            .map(|&i| Some(values[i]).filter(|x| x.is_finite()))
+            .collect(),
+        resonances: Vec::new(),
+    })
+}
+
+/// The resonances of cell `cell`: an up-sweep over the grid's band, typed against the
+/// healthy curve (empty when the grid has no `[resonances]`).
+///
+/// # Errors
+/// [`LibraryError::Point`] (naming the cell's first point) when the sweep fails.
+pub fn cell_resonances(grid: &Grid, cell: usize) -> Result<Vec<ResonanceSummary>, LibraryError> {
+    let Some(r) = &grid.spec.resonances else {
+        return Ok(Vec::new());
+    };
+    let (node, speed) = grid.cell(cell);
+    let problem = grid.problem(node, speed, r.from_hz, r.force_n);
+    let spec = SweepSpec {
+        from_hz: r.from_hz,
+        to_hz: r.to_hz,
+        step_hz: r.step_hz,
+        window: WindowRule::WholePeriods {
+            min_s: r.min_window_s,
+        },
+        rel_tol: r.settle_tol,
+        max_windows: r.max_windows,
+        sample_rate_hz: grid.spec.simulation.sample_rate_hz,
+        method: Method::Dopri5 {
+            rtol: grid.spec.simulation.rtol,
+            breakpoints: true,
+        },
+    };
+    let index = cell * grid.points_per_cell();
+    let s =
+        study(&problem, &spec, Directions::Up, true, &|| ()).map_err(|e| LibraryError::Point {
+            index,
+            what: describe(grid, index),
+            message: format!("resonance sweep: {e}"),
+        })?;
+    Ok(s.resonances.iter().map(ResonanceSummary::from).collect())
+}
+
+/// Every entry of cell `cell`, in grid order, with the cell's resonances.
+///
+/// # Errors
+/// As [`build_point`] and [`cell_resonances`].
+pub fn build_cell(grid: &Grid, plan: &Plan, cell: usize) -> Result<CellRecord, LibraryError> {
+    let per = grid.points_per_cell();
+    let (resonances, points) = rayon::join(
+        || cell_resonances(grid, cell),
+        || {
+            (cell * per..(cell + 1) * per)
+                .into_par_iter()
+                .map(|i| build_point(grid, plan, i))
+                .collect::<Result<Vec<_>, _>>()
+        },
+    );
+    let resonances = resonances?;
+    let mut entries = points?;
+    for e in &mut entries {
+        e.resonances.clone_from(&resonances);
+    }
+    Ok(CellRecord { cell, entries })
+}
+
+/// The entries of `cells` (any order; returned in that order), without journal or file:
+/// what a rebuild of a slice of a grid compares against a library.
+///
+/// # Errors
+/// As [`build_cell`].
+pub fn build_cells(grid: &Grid, cells: &[usize]) -> Result<Vec<CellRecord>, LibraryError> {
+    let plan = Plan::new(grid)?;
+    cells
+        .par_iter()
+        .map(|&c| {
+            if c >= grid.cell_count() {
+                return Err(LibraryError::grid(
+                    "cells",
+                    format!("cell {c}: the grid has {}", grid.cell_count()),
+                ));
+            }
+            build_cell(grid, &plan, c)
+        })
+        .collect()
+}
+
+/// The journal header of a build of `shard` of the library `header` describes.
+pub fn journal_header(header: &Header, shard: Shard) -> Result<JournalHeader, LibraryError> {
+    let id = format::header_line(&header.identity())?;
+    Ok(JournalHeader {
+        journal: JOURNAL_FORMAT.into(),
+        identity_crc32: format!("{:08x}", crc32fast::hash(id.as_bytes())),
+        shard,
+    })
+}
+
+/// Build `options.shard` of `grid` into the library file `out`, journaling finished
+/// cells to `out.journal` (removed once `out` is written). `progress(done, total)` is
+/// called with grid points finished and to do, at the start and after every cell.
+///
+/// # Errors
+/// A journal in the way (without `resume`) or of another build, a point that fails, an
+/// unwritable output.
+pub fn build_library(
+    grid: &Grid,
+    out: &Path,
+    options: &BuildOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<BuildReport, LibraryError> {
+    let started = Instant::now();
+    let plan = Plan::new(grid)?;
+    let shard = options.shard;
+    let header = plan.header(grid, shard);
+    let jpath = journal_path(out);
+    let jheader = journal_header(&header, shard)?;
+    let (journal, done) = if jpath.exists() {
+        if !options.resume {
+            return Err(LibraryError::Journal {
+                path: jpath,
+                message: "an interrupted build left it: pass --resume to continue it, or remove it"
+                    .into(),
+            });
+        }
+        Journal::resume(&jpath, &jheader)?
+    } else {
+        (Journal::create(&jpath, &jheader)?, Vec::new())
+    };
+    let cells: Vec<usize> = shard.cells(grid.cell_count()).collect();
+    let per = grid.points_per_cell();
+    let total = cells.len() * per;
+    let mut have: Vec<Option<CellRecord>> = vec![None; grid.cell_count()];
+    let mut resumed = 0;
+    for rec in done {
+        let ok = rec.cell < have.len()
+            && shard.contains(rec.cell)
+            && rec.entries.len() == per
+            && rec
+                .entries
+                .iter()
+                .enumerate()
+                .all(|(k, e)| e.index == rec.cell * per + k);
+        if ok && have[rec.cell].is_none() {
+            let c = rec.cell;
+            have[c] = Some(rec);
+            resumed += 1;
+        }
+    }
+    let todo: Vec<usize> = cells
+        .iter()
+        .copied()
+        .filter(|&c| have[c].is_none())
+        .collect();
+    let finished = std::sync::atomic::AtomicUsize::new(resumed * per);
+    progress(resumed * per, total);
+    let journal = Mutex::new(journal);
+    let work = || -> Result<Vec<CellRecord>, LibraryError> {
+        todo.par_iter()
+            .map(|&c| {
+                let rec = build_cell(grid, &plan, c)?;
+                journal
+                    .lock()
+                    .map_err(|_| LibraryError::Internal {
+                        message: "journal lock poisoned".into(),
+                    })?
+                    .append(&rec)?;
+                let now = finished.fetch_add(per, std::sync::atomic::Ordering::Relaxed) + per;
+                progress(now, total);
+                Ok(rec)
+            })
+            .collect()
+    };
+    let built = match options.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| LibraryError::Internal {
+                message: format!("thread pool of {n}: {e}"),
+            })?
+            .install(work)?,
+        None => work()?,
+    };
+    for rec in built {
+        let c = rec.cell;
+        have[c] = Some(rec);
+    }
+    let lines: Vec<EntryLine> = cells
+        .iter()
+        .filter_map(|&c| have[c].take())
+        .flat_map(|r| r.entries)
+        .collect();
+    if lines.len() != total {
+        return Err(LibraryError::Internal {
+            message: format!("{} entries assembled, {total} expected", lines.len()),
+        });
+    }
+    format::write(out, &header, &lines)?;
+    drop(journal);
+    std::fs::remove_file(&jpath).map_err(|e| LibraryError::io(&jpath, e))?;
+    Ok(BuildReport {
+        output: out.to_path_buf(),
+        shard,
+        cells: cells.len(),
+        cells_resumed: resumed,
+        entries: lines.len(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
