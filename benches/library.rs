@@ -1,0 +1,74 @@
+//! Grid points per second of a library build, on one core.
+//!
+//! `cargo bench --bench library`. A point is the shipped grid's: 0.5 s of settling and a
+//! 1 s record of x at 10 kHz (DOPRI5, rtol 1e-6, restarted at the defect edges), 30 dB of
+//! measurement noise, and every feature (kurtogram band, envelope metrics of BPFO, BPFI,
+//! BSF, 2×BSF and FTF, 3 harmonics). The resonance sweep of a cell (60–600 Hz by 20 Hz,
+//! healthy reference included) is measured separately. Criterion reports throughput in
+//! elements = grid points per second.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use feeddiag::library::build::{build_point, cell_resonances, Plan};
+use feeddiag::library::{Grid, GridSpec};
+use feeddiag::machine::Machine;
+
+const GRID: &str = r#"
+machine = "machine.toml"
+[simulation]
+settle_s = 0.5
+duration_s = 1.0
+sample_rate_hz = 10000
+rtol = 1e-6
+[defects]
+shapes = ["none", "rectangle"]
+depths_mm = 0.01
+lengths_mm = 5.0
+widths_mm = 3.0
+[operating]
+speeds_rad_s = 16.0
+excitations_hz = 120.0
+forces_n = 50.0
+[noise]
+snr_db = 30
+seed = 1
+[resonances]
+from_hz = 60
+to_hz = 600
+step_hz = 20
+"#;
+
+fn bench(c: &mut Criterion) {
+    let Ok(spec) = GridSpec::from_toml_str(GRID, "bench") else {
+        return;
+    };
+    let Ok(grid) = Grid::new(spec, Machine::liu2023()) else {
+        return;
+    };
+    let Ok(plan) = Plan::new(&grid) else {
+        return;
+    };
+    let mut group = c.benchmark_group("library");
+    group.throughput(Throughput::Elements(1));
+    group.sample_size(10);
+    for (label, index) in [
+        ("point_healthy_1s_10kHz", 0),
+        ("point_rectangle_1s_10kHz", 1),
+    ] {
+        group.bench_function(label, |b| {
+            b.iter(|| black_box(build_point(&grid, &plan, black_box(index)).is_ok()))
+        });
+    }
+    group.bench_function("cell_sweep_rectangle_60_600_by_20", |b| {
+        b.iter(|| black_box(cell_resonances(&grid, black_box(1)).is_ok()))
+    });
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().measurement_time(std::time::Duration::from_secs(5));
+    targets = bench
+}
+criterion_main!(benches);
