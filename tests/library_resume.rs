@@ -102,10 +102,12 @@ fn sigkill_and_resume_gives_the_uninterrupted_bytes() {
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        eprintln!("{kills} kills, journal sizes {journal_sizes:?}, final run: {report}");
         if kills > 0 && journal_sizes.iter().any(|&s| s > 200) {
             assert!(report["cells_resumed"].as_u64().unwrap() > 0, "{report}");
         }
     }
+    eprintln!("{kills} kills; journal sizes after them (bytes): {journal_sizes:?}");
     assert!(kills > 0, "the build always finished before the kill");
     assert!(!journal.exists());
     assert!(
