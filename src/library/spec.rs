@@ -144,10 +144,10 @@ impl Values {
                             return r.to;
                         }
                         let t = k as f64 / (n - 1) as f64;
-                        match r.scale {
+                        round_sig(match r.scale {
                             Scale::Linear => r.from + t * (r.to - r.from),
                             Scale::Log => (r.from.ln() + t * (r.to.ln() - r.from.ln())).exp(),
-                        }
+                        })
                     })
                     .collect()
             }
@@ -178,6 +178,13 @@ impl Values {
         }
         Ok(v)
     }
+}
+
+/// `x` rounded to 12 significant digits, so that interior range nodes read as written
+/// (0.01, not 0.009999999999999995). Deterministic: decimal formatting and parsing are
+/// exact operations on the bits.
+fn round_sig(x: f64) -> f64 {
+    format!("{x:.11e}").parse().unwrap_or(x)
 }
 
 /// A defect shape of the grid, `none` included.
@@ -835,7 +842,7 @@ mod tests {
         .unwrap();
         assert_eq!(v[0], 0.001);
         assert_eq!(v[3], 1.0);
-        assert!((v[1] - 0.01).abs() < 1e-15 && (v[2] - 0.1).abs() < 1e-14);
+        assert_eq!(v, [0.001, 0.01, 0.1, 1.0]);
         let v = Values::Range(Range {
             from: 1.0,
             to: 10.0,
