@@ -1,11 +1,12 @@
-//! Grid points per second of a library build, on one core.
+//! Grid points per second of a library build.
 //!
 //! `cargo bench --bench library`. A point is the shipped grid's: 0.5 s of settling and a
 //! 1 s record of x at 10 kHz (DOPRI5, rtol 1e-6, restarted at the defect edges), 30 dB of
 //! measurement noise, and every feature (kurtogram band, envelope metrics of BPFO, BPFI,
 //! BSF, 2×BSF and FTF, 3 harmonics). The resonance sweep of a cell (60–600 Hz by 20 Hz,
-//! healthy reference included) is measured separately. Criterion reports throughput in
-//! elements = grid points per second.
+//! healthy reference included) is measured separately. A point runs on one thread; the
+//! sweep runs its defective and healthy branches on two. Criterion reports throughput in
+//! elements = grid points (or cell sweeps) per second.
 
 use std::hint::black_box;
 
