@@ -4,14 +4,14 @@
 //! 1 s record of x at 10 kHz (DOPRI5, rtol 1e-6, restarted at the defect edges), 30 dB of
 //! measurement noise, and every feature (kurtogram band, envelope metrics of BPFO, BPFI,
 //! BSF, 2×BSF and FTF, 3 harmonics). The resonance sweep of a cell (60–600 Hz by 20 Hz,
-//! healthy reference included) is measured separately. A point runs on one thread; the
-//! sweep runs its defective and healthy branches on two. Criterion reports throughput in
+//! typed against the healthy curve of its speed, swept once per speed) is measured
+//! separately. Both run on one thread. Criterion reports throughput in
 //! elements = grid points (or cell sweeps) per second.
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use feeddiag::library::build::{build_point, cell_resonances, Plan};
+use feeddiag::library::build::{build_point, cell_resonances, healthy_curves, Plan};
 use feeddiag::library::{Grid, GridSpec};
 use feeddiag::machine::Machine;
 
@@ -61,8 +61,12 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(build_point(&grid, &plan, black_box(index)).is_ok()))
         });
     }
+    let Ok(healthy) = healthy_curves(&grid, &[0]) else {
+        return;
+    };
+    let reference = healthy[0].as_deref();
     group.bench_function("cell_sweep_rectangle_60_600_by_20", |b| {
-        b.iter(|| black_box(cell_resonances(&grid, black_box(1)).is_ok()))
+        b.iter(|| black_box(cell_resonances(&grid, black_box(1), reference).is_ok()))
     });
     group.finish();
 }

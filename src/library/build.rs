@@ -3,7 +3,9 @@
 //! as a measured record; every cell's resonances located on an up-sweep typed against
 //! the healthy curve.
 //!
-//! Parallel with rayon over cells and, inside a cell, over its points and its sweep.
+//! Parallel with rayon over cells and, inside a cell, over its points and its sweep. The
+//! healthy reference curve of each speed is swept once and shared by the cells of that
+//! speed.
 //! Finished cells go to the [journal](super::journal) as they complete, in whatever
 //! order; the library file is written at the end, in grid order, so its bytes depend on
 //! neither the thread count nor the scheduling nor interruptions.
@@ -19,9 +21,12 @@ use super::format::{self, EntryLine, Header, ResonanceSummary};
 use super::journal::{journal_path, CellRecord, Journal, JournalHeader, JOURNAL_FORMAT};
 use super::shard::Shard;
 use super::spec::{point_seed, Grid};
+use super::spec::{DefectNode, DefectShape};
 use super::LibraryError;
 use crate::features::{FeatureExtractor, FeatureSchema};
-use crate::response::{study, Directions, SweepSpec, WindowRule};
+use crate::machine::Derived;
+use crate::response::resonance::{classify, Context};
+use crate::response::{sweep, Direction, SweepPoint, SweepSpec, WindowRule};
 use crate::simulate::simulate;
 use crate::solve::Method;
 
@@ -189,18 +194,10 @@ pub fn build_point(grid: &Grid, plan: &Plan, index: usize) -> Result<EntryLine, 
     })
 }
 
-/// The resonances of cell `cell`: an up-sweep over the grid's band, typed against the
-/// healthy curve (empty when the grid has no `[resonances]`).
-///
-/// # Errors
-/// [`LibraryError::Point`] (naming the cell's first point) when the sweep fails.
-pub fn cell_resonances(grid: &Grid, cell: usize) -> Result<Vec<ResonanceSummary>, LibraryError> {
-    let Some(r) = &grid.spec.resonances else {
-        return Ok(Vec::new());
-    };
-    let (node, speed) = grid.cell(cell);
-    let problem = grid.problem(node, speed, r.from_hz, r.force_n);
-    let spec = SweepSpec {
+/// The sweep settings of the grid's `[resonances]`, if any.
+pub fn sweep_spec(grid: &Grid) -> Option<SweepSpec> {
+    let r = grid.spec.resonances.as_ref()?;
+    Some(SweepSpec {
         from_hz: r.from_hz,
         to_hz: r.to_hz,
         step_hz: r.step_hz,
@@ -214,25 +211,143 @@ pub fn cell_resonances(grid: &Grid, cell: usize) -> Result<Vec<ResonanceSummary>
             rtol: grid.spec.simulation.rtol,
             breakpoints: true,
         },
-    };
-    let index = cell * grid.points_per_cell();
-    let s =
-        study(&problem, &spec, Directions::Up, true, &|| ()).map_err(|e| LibraryError::Point {
-            index,
-            what: describe(grid, index),
-            message: format!("resonance sweep: {e}"),
-        })?;
-    Ok(s.resonances.iter().map(ResonanceSummary::from).collect())
+    })
 }
 
-/// Every entry of cell `cell`, in grid order, with the cell's resonances.
+/// The healthy up-sweep at each of `grid`'s speeds that `cells` need (`None` elsewhere,
+/// and everywhere without `[resonances]`): one curve per speed, shared by every defect at
+/// that speed, in parallel. Deterministic, so every shard and every resumed run computes
+/// the same curves (each costs one sweep; they are not journaled).
+///
+/// # Errors
+/// [`LibraryError::Point`] (naming the first point at that speed) when a sweep fails.
+pub fn healthy_curves(
+    grid: &Grid,
+    cells: &[usize],
+) -> Result<Vec<Option<Vec<SweepPoint>>>, LibraryError> {
+    let ns = grid.speeds_rad_s.len();
+    let Some(spec) = sweep_spec(grid) else {
+        return Ok(vec![None; ns]);
+    };
+    let mut need = vec![false; ns];
+    for &c in cells {
+        need[c % ns] = true;
+    }
+    (0..ns)
+        .into_par_iter()
+        .map(|k| {
+            if !need[k] {
+                return Ok(None);
+            }
+            let problem = grid.problem(
+                &HEALTHY,
+                grid.speeds_rad_s[k],
+                spec.from_hz,
+                sweep_force(grid),
+            );
+            sweep(&problem, &spec, Direction::Up, &|| ())
+                .map(Some)
+                .map_err(|e| sweep_failure(grid, k, e.to_string()))
+        })
+        .collect()
+}
+
+const HEALTHY: DefectNode = DefectNode {
+    shape: DefectShape::None,
+    depth_mm: 0.0,
+    length_mm: 0.0,
+    width_mm: 0.0,
+};
+
+fn sweep_force(grid: &Grid) -> f64 {
+    grid.spec.resonances.as_ref().map_or(0.0, |r| r.force_n)
+}
+
+fn sweep_failure(grid: &Grid, cell: usize, message: String) -> LibraryError {
+    let index = cell * grid.points_per_cell();
+    LibraryError::Point {
+        index,
+        what: describe(grid, index),
+        message: format!("resonance sweep: {message}"),
+    }
+}
+
+/// The resonances of cell `cell`: its up-sweep over the grid's band, typed against the
+/// healthy curve at its speed (`healthy`, from [`healthy_curves`]) exactly as
+/// [`crate::response::study`] types them; empty when the grid has no `[resonances]`.
+///
+/// # Errors
+/// [`LibraryError::Point`] (naming the cell's first point) when the sweep fails or the
+/// healthy curve is missing.
+pub fn cell_resonances(
+    grid: &Grid,
+    cell: usize,
+    healthy: Option<&[SweepPoint]>,
+) -> Result<Vec<ResonanceSummary>, LibraryError> {
+    let Some(spec) = sweep_spec(grid) else {
+        return Ok(Vec::new());
+    };
+    let fail = |m: String| sweep_failure(grid, cell, m);
+    let (node, speed) = grid.cell(cell);
+    let healthy = healthy.ok_or_else(|| fail("no healthy reference curve".into()))?;
+    let problem = grid.problem(node, speed, spec.from_hz, sweep_force(grid));
+    let own;
+    let (points, reference) = if problem.defects.is_empty() {
+        (healthy, None)
+    } else {
+        own = sweep(&problem, &spec, Direction::Up, &|| ()).map_err(|e| fail(e.to_string()))?;
+        (own.as_slice(), Some(healthy))
+    };
+    let derived = Derived::new(&problem.machine).map_err(|e| fail(e.to_string()))?;
+    let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in points {
+        xmin = xmin.min(p.nut_span_m[0]);
+        xmax = xmax.max(p.nut_span_m[1]);
+    }
+    let at = |x: f64| {
+        derived
+            .modal(&problem.machine, x)
+            .map(|m| m.natural_frequencies_hz)
+            .map_err(|e| fail(e.to_string()))
+    };
+    let (fa, fb) = (at(xmin)?, at(xmax)?);
+    let shaft_hz = speed / (2.0 * std::f64::consts::PI);
+    let ctx = Context {
+        natural_ranges_hz: fa
+            .iter()
+            .zip(&fb)
+            .map(|(a, b)| [a.min(*b), a.max(*b)])
+            .collect(),
+        bpfo_hz: problem
+            .machine
+            .bearing_geometry()
+            .fault_frequencies(shaft_hz)
+            .bpfo_hz,
+        step_hz: spec.step_hz,
+        healthy: reference,
+    };
+    let mut resonances = classify(points, &ctx);
+    resonances.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
+    Ok(resonances.iter().map(ResonanceSummary::from).collect())
+}
+
+/// Every entry of cell `cell`, in grid order, with the cell's resonances (`healthy`: the
+/// curves of [`healthy_curves`]).
 ///
 /// # Errors
 /// As [`build_point`] and [`cell_resonances`].
-pub fn build_cell(grid: &Grid, plan: &Plan, cell: usize) -> Result<CellRecord, LibraryError> {
+pub fn build_cell(
+    grid: &Grid,
+    plan: &Plan,
+    healthy: &[Option<Vec<SweepPoint>>],
+    cell: usize,
+) -> Result<CellRecord, LibraryError> {
     let per = grid.points_per_cell();
+    let reference = healthy
+        .get(cell % grid.speeds_rad_s.len())
+        .and_then(|h| h.as_deref());
     let (resonances, points) = rayon::join(
-        || cell_resonances(grid, cell),
+        || cell_resonances(grid, cell, reference),
         || {
             (cell * per..(cell + 1) * per)
                 .into_par_iter()
@@ -255,17 +370,16 @@ pub fn build_cell(grid: &Grid, plan: &Plan, cell: usize) -> Result<CellRecord, L
 /// As [`build_cell`].
 pub fn build_cells(grid: &Grid, cells: &[usize]) -> Result<Vec<CellRecord>, LibraryError> {
     let plan = Plan::new(grid)?;
+    if let Some(&c) = cells.iter().find(|&&c| c >= grid.cell_count()) {
+        return Err(LibraryError::grid(
+            "cells",
+            format!("cell {c}: the grid has {}", grid.cell_count()),
+        ));
+    }
+    let healthy = healthy_curves(grid, cells)?;
     cells
         .par_iter()
-        .map(|&c| {
-            if c >= grid.cell_count() {
-                return Err(LibraryError::grid(
-                    "cells",
-                    format!("cell {c}: the grid has {}", grid.cell_count()),
-                ));
-            }
-            build_cell(grid, &plan, c)
-        })
+        .map(|&c| build_cell(grid, &plan, &healthy, c))
         .collect()
 }
 
@@ -339,9 +453,14 @@ pub fn build_library(
     progress(resumed * per, total);
     let journal = Mutex::new(journal);
     let work = || -> Result<Vec<CellRecord>, LibraryError> {
+        let healthy = if todo.is_empty() {
+            Vec::new()
+        } else {
+            healthy_curves(grid, &todo)?
+        };
         todo.par_iter()
             .map(|&c| {
-                let rec = build_cell(grid, &plan, c)?;
+                let rec = build_cell(grid, &plan, &healthy, c)?;
                 journal
                     .lock()
                     .map_err(|_| LibraryError::Internal {
