@@ -3,6 +3,8 @@
 //! reads every sample back. Needs `python3` with `mcap` (`.ci/run` installs it): without
 //! them the test is skipped with a message, unless `CI=true`, where it fails.
 
+mod common;
+use common::python_with_mcap as python;
 use std::path::Path;
 use std::process::Command;
 
@@ -10,23 +12,6 @@ use feeddiag::io::{read_record, write_record, ReadOptions};
 use feeddiag::record::{Record, RecordMeta, Units};
 
 const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/mcap_interop.py");
-
-fn python() -> Option<String> {
-    let py = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&py)
-        .args(["-c", "import mcap.reader, mcap.writer"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(py);
-    }
-    let msg = format!("{py} with the `mcap` package is not available (pip install mcap)");
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true and {msg}");
-    }
-    eprintln!("skipping: {msg}");
-    None
-}
 
 fn run(py: &str, args: &[&str]) {
     let o = Command::new(py).arg(SCRIPT).args(args).output().unwrap();

@@ -6,6 +6,8 @@
 //! unless `CI=true`, where it fails.
 
 use std::io::Write;
+mod common;
+use common::python_with_mcap as python;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
@@ -18,23 +20,6 @@ const DIAG: &str = concat!(
     "/tests/python/mcap_diagnosis.py"
 );
 const INTEROP: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/mcap_interop.py");
-
-fn python() -> Option<String> {
-    let py = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&py)
-        .args(["-c", "import mcap.reader, mcap.writer"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(py);
-    }
-    let msg = format!("{py} with the `mcap` package is not available (pip install mcap)");
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true and {msg}");
-    }
-    eprintln!("skipping: {msg}");
-    None
-}
 
 fn py_run(py: &str, script: &str, args: &[&str]) -> String {
     let o = Command::new(py).arg(script).args(args).output().unwrap();
