@@ -42,6 +42,8 @@ pub struct Args {
 #[derive(Serialize)]
 struct Summary<'a> {
     machine: &'a str,
+    machine_file: Option<String>,
+    machine_description: &'a crate::machine::Machine,
     operating: &'a OperatingPoint,
     defects: &'a [Defect],
     worktable_mounted: bool,
@@ -116,6 +118,13 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         .bpfo_hz;
     let s = Summary {
         machine: &problem.machine.name,
+        machine_file: a
+            .problem
+            .machine
+            .machine
+            .as_ref()
+            .map(|p| p.display().to_string()),
+        machine_description: &problem.machine,
         operating: &problem.operating,
         defects: &problem.defects,
         worktable_mounted: problem.machine.nut.worktable_mounted,
