@@ -23,11 +23,15 @@ use super::stream::{
 };
 use crate::atomic::write_atomic;
 use crate::diagnose::bearing::DiagnosisConfig;
+use crate::diagnose::matcher::{Estimate, Matcher, OperatingPoint};
 use crate::diagnose::plot::envelope_svg;
+use crate::diagnose::stream::StreamConfig;
 use crate::diagnose::stream::{BearingEstimator, StreamingDiagnoser, WindowEstimator};
 use crate::io::mcap_write::meta_map;
 use crate::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
-use crate::record::Record;
+use crate::library::SignatureLibrary;
+use crate::record::{Record, Units};
+use crate::simulate::Quantity;
 
 /// Diagnose one file.
 #[derive(Debug, clap::Args)]
@@ -54,6 +58,20 @@ pub struct Args {
     /// per-window diagnoses on `/diagnosis` (JSON with a JSON schema).
     #[arg(long = "mcap-out", value_name = "FILE.mcap")]
     pub mcap_out: Option<PathBuf>,
+    /// Match against this signature library instead of the envelope diagnosis: defect,
+    /// shape, length and depth with intervals (`--bearing` is then not needed).
+    #[arg(long, value_name = "LIB.jsonl", conflicts_with_all = ["plot", "mcap_out"])]
+    pub library: Option<PathBuf>,
+    /// With `--library`: excitation frequency, Hz, if the file lacks it.
+    #[arg(long, value_name = "HZ", requires = "library")]
+    pub freq: Option<f64>,
+    /// With `--library`: excitation amplitude F0, N, if the file lacks it.
+    #[arg(long, value_name = "N", requires = "library")]
+    pub force: Option<f64>,
+    /// With `--library`: what the samples are (displacement, velocity, acceleration), if
+    /// the file's units do not say.
+    #[arg(long, value_name = "Q", requires = "library")]
+    pub quantity: Option<Quantity>,
 }
 
 /// Where `run_stream` also sends what it reads and finds.
@@ -106,6 +124,9 @@ fn run_stream<W: std::io::Write>(
 /// # Errors
 /// Bad flags or an unreadable or unfit file (exit 2); an internal failure (exit 3).
 pub fn run(args: &Args) -> Result<()> {
+    if let Some(lib) = &args.library {
+        return run_library(args, lib);
+    }
     let Some((bearing_name, geometry)) = args.bearing.resolve()? else {
         bail!("diagnose needs the monitored bearing: --bearing NAME (see `feeddiag bearings`) or --balls/--ball-diameter/--pitch-diameter");
     };
@@ -323,6 +344,182 @@ pub fn run(args: &Args) -> Result<()> {
                 e.spectrum,
                 lines.join(", ")
             )?;
+        }
+    }
+    Ok(())
+}
+
+/// A positive finite flag value.
+fn positive(flag: &str, v: Option<f64>) -> Result<Option<f64>> {
+    match v {
+        Some(x) if !(x.is_finite() && x > 0.0) => bail!("{flag} {x} (expected a finite value > 0)"),
+        o => Ok(o),
+    }
+}
+
+/// `feeddiag diagnose FILE --library LIB`: match the file's windows against the library.
+fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
+    let library = SignatureLibrary::load(lib_path)
+        .with_context(|| format!("library '{}'", lib_path.display()))?;
+    let header = library.header();
+    let matcher = Matcher::new(&library)
+        .map_err(|e| anyhow::anyhow!("library '{}': {e}", lib_path.display()))?;
+    let path = &args.input.file;
+    let opts = args.input.read_options();
+    let mut src = open_file_source(path, &opts)?;
+    let meta = src.meta().clone();
+    let speed_hz = args.speed.shaft_hz()?.or(meta.shaft_speed_hz);
+    let freq = positive("--freq", args.freq)?.or(meta.excitation.as_ref().map(|e| e.frequency_hz));
+    let force = positive("--force", args.force)?.or(meta.excitation.as_ref().map(|e| e.force_n));
+    let mut warnings = meta.warnings.clone();
+    let quantity = match (args.quantity, &meta.units) {
+        (Some(q), _) => q,
+        (None, Units::Metre) => Quantity::Displacement,
+        (None, Units::MetrePerSecond) => Quantity::Velocity,
+        (None, Units::MetrePerSecondSquared) => Quantity::Acceleration,
+        (None, _) => {
+            warnings.push(format!(
+                "the file's units do not say what the samples are; taken as the library's {:?} (--quantity to state it)",
+                header.quantity
+            ));
+            header.quantity
+        }
+    };
+    let (Some(speed_hz), Some(freq), Some(force)) = (speed_hz, freq, force) else {
+        bail!(
+            "'{}': the operating point is incomplete (the file lacks it; expected --speed W or --rpm R, --freq HZ and --force N)",
+            path.display()
+        );
+    };
+    if (meta.sample_rate_hz - header.sample_rate_hz).abs() > 1e-9 * header.sample_rate_hz {
+        bail!(
+            "'{}': sampled at {} Hz, but the library's entries are at {} Hz (resample, or use a library built at this rate)",
+            path.display(),
+            meta.sample_rate_hz,
+            header.sample_rate_hz
+        );
+    }
+    let lib_window_s = header.window_samples as f64 / header.sample_rate_hz;
+    if (args.window.window_s - 1.0).abs() > 1e-12
+        && (args.window.window_s - lib_window_s).abs() > 1e-9
+    {
+        bail!(
+            "--window {} s: the library's entries are windows of {lib_window_s} s",
+            args.window.window_s
+        );
+    }
+    let op = OperatingPoint {
+        speed_rad_s: speed_hz * 2.0 * std::f64::consts::PI,
+        excitation_hz: freq,
+        force_n: force,
+        quantity,
+    };
+    // Refuse an operating point outside the grid before reading the file.
+    matcher
+        .estimate_features(
+            &crate::features::FeatureVector::new(library.schema().clone()),
+            &op,
+        )
+        .map_err(|e| anyhow::anyhow!("'{}': {e}", path.display()))?;
+    let cfg = StreamConfig {
+        window_s: lib_window_s,
+        hop_s: args.window.hop_s,
+    };
+    let mut diag = StreamingDiagnoser::new(meta.clone(), cfg, matcher.at(op))
+        .map_err(stream_error)
+        .with_context(|| format!("'{}'", path.display()))?;
+    let mut windows: Vec<serde_json::Value> = Vec::new();
+    let mut buf = Vec::with_capacity(READ_CHUNK);
+    let mut put = |reports: Vec<crate::diagnose::stream::WindowReport<Estimate>>| {
+        if args.json {
+            windows.extend(reports.iter().map(|r| {
+                json!({
+                    "window": r.window,
+                    "start_sample": r.start_sample,
+                    "start_time_s": r.start_time_s,
+                    "estimate": r.estimate,
+                })
+            }));
+        }
+    };
+    loop {
+        buf.clear();
+        if src.read_chunk(&mut buf, READ_CHUNK)? == 0 {
+            break;
+        }
+        let reports = diag
+            .push(&buf)
+            .map_err(stream_error)
+            .with_context(|| format!("'{}'", path.display()))?;
+        put(reports);
+    }
+    let reports = diag
+        .finish()
+        .map_err(stream_error)
+        .with_context(|| format!("'{}'", path.display()))?;
+    put(reports);
+    let summary = diag.summary();
+    let Some(rep) = summary.representative.clone() else {
+        return Err(super::Internal("a finished stream without a window".into()).into());
+    };
+    warnings.extend(src.warnings().iter().cloned());
+    let e = &rep.estimate;
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        let doc = json!({
+            "file": path.display().to_string(),
+            "library": lib_path.display().to_string(),
+            "operating_point": op,
+            "defect": e.defect,
+            "shape": e.shape,
+            "shape_share": e.shape_share,
+            "length_mm": e.length_mm,
+            "depth_mm": e.depth_mm,
+            "match_quality": e.match_quality,
+            "no_match": e.no_match,
+            "best_distance": e.best_distance,
+            "nearest": e.nearest,
+            "verdict": summary.running.class,
+            "confidence": summary.running.confidence,
+            "representative_window": rep.window,
+            "windows": windows,
+            "window_count": summary.running.windows,
+            "warnings": warnings,
+        });
+        serde_json::to_writer(&mut out, &doc)?;
+        writeln!(out)?;
+    } else {
+        let what = if e.no_match {
+            "no good match in the library".to_string()
+        } else if e.defect {
+            format!(
+                "{} defect, length {:.1} mm [{:.1}, {:.1}], depth {} mm [{}, {}]{}",
+                e.shape,
+                e.length_mm.estimate,
+                e.length_mm.low,
+                e.length_mm.high,
+                e.depth_mm.estimate,
+                e.depth_mm.low,
+                e.depth_mm.high,
+                if e.depth_mm.saturated {
+                    " (saturated: at least the low bound)"
+                } else {
+                    ""
+                }
+            )
+        } else {
+            "healthy".to_string()
+        };
+        writeln!(
+            out,
+            "{}: {what} (match quality {:.2}; {} windows)",
+            path.display(),
+            e.match_quality,
+            summary.running.windows
+        )?;
+        for w in &warnings {
+            writeln!(out, "  warning: {w}")?;
         }
     }
     Ok(())

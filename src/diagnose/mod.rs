@@ -5,5 +5,6 @@
 //! samples in bounded memory; [`plot`] draws the evidence.
 
 pub mod bearing;
+pub mod matcher;
 pub mod plot;
 pub mod stream;

@@ -1,0 +1,978 @@
+//! Matching a window's features against the signature library: defect present or not,
+//! shape, length and depth, each with an interval, and the nearest entries as evidence.
+//!
+//! # Method
+//! 1. **Operating point.** The entries of the record's speed, excitation and force: the
+//!    grid node itself, or a linear interpolation of the (transformed, standardised)
+//!    features between the two bracketing nodes on each axis. Outside the grid, or for
+//!    another quantity than the library's, [`MatchError::OutsideGrid`] /
+//!    [`MatchError::Quantity`].
+//! 2. **Features.** Those finite in every entry; positive ones spanning more than two
+//!    decades are taken as logarithms; each is standardised by its spread across all
+//!    entries.
+//! 3. **Weights.** Per feature, the Fisher ratio: variance across the entries of one
+//!    operating point (between classes), averaged over operating points, over the
+//!    *noise* variance. The noise variance is measured in the library itself: entries
+//!    deeper than [`REPLICATE_MIN_DEPTH_MM`] of the same shape, length and operating point
+//!    are noise replicates (beyond the per-ball preload deflection the ball leaves the
+//!    race in the defect whatever the depth, MODEL.md item 8), so their spread is the
+//!    measurement noise. Features that only follow the operating point (fault
+//!    frequencies) get weight 0.
+//! 4. **Distance.** `D² = Σ w·Δz² / Σ w` over the features finite in the query.
+//!    `s²` = mean `D²` between noise replicates: the distance noise alone produces.
+//! 5. **Estimate.** The best class and every class with `D² ≤ D²_best + band·s²`
+//!    (default band 2); classes are weighted `exp(−(D² − D²_best) / (2 s²))`. Length and
+//!    depth intervals span the classes in the band, widened by half the grid step on each
+//!    side (a node stands for its cell; log scale for depth). `saturated` when the band
+//!    reaches beyond [`SATURATION_DEPTH_MM`]: depth is then only "at least `low`".
+//!    `match_quality` = `D_ref / D_best` capped at 1, with `D_ref` the 95th percentile
+//!    of the library's own nearest-neighbour distances; `no_match` when
+//!    `D_best > no_match_factor · D_ref` (default 3).
+//!
+//! Measured on `signatures/liu2023/library.jsonl` (tests/matcher_library.rs): see the
+//! figures quoted in that file's doc comments.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use super::stream::{WindowEstimate, WindowEstimator};
+use crate::features::{
+    FeatureConfig, FeatureError, FeatureExtractor, FeatureSchema, FeatureVector,
+};
+use crate::library::{DefectShape, SignatureLibrary};
+use crate::record::{Record, RecordMeta, Units};
+use crate::simulate::Quantity;
+
+/// Defects at most this deep (mm, under half the saturation depth: the ball stays
+/// loaded in the defect) serve, with the healthy entry, as noise replicates of a quiet
+/// signal.
+pub const SHALLOW_MAX_DEPTH_MM: f64 = 0.0012;
+
+/// Per-ball preload deflection of the liu2023 machine, mm (≈ 2.4 µm, MODEL.md item 8):
+/// deeper defects unload the ball completely and are indistinguishable in depth.
+pub const SATURATION_DEPTH_MM: f64 = 0.0024;
+
+/// Entries at least this deep (mm, ≈ 4 × the saturation depth) serve as noise replicates.
+pub const REPLICATE_MIN_DEPTH_MM: f64 = 0.26;
+
+/// Where the machine ran while a record was taken.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OperatingPoint {
+    /// Motor speed ω_n, rad/s.
+    pub speed_rad_s: f64,
+    /// Excitation frequency, Hz.
+    pub excitation_hz: f64,
+    /// Excitation amplitude F0, N.
+    pub force_n: f64,
+    /// Output quantity of the record.
+    pub quantity: Quantity,
+}
+
+impl OperatingPoint {
+    /// The operating point a record's metadata states (shaft speed and excitation), with
+    /// `quantity` from its units (`None` if speed or excitation is missing).
+    pub fn from_meta(meta: &RecordMeta, quantity: Quantity) -> Option<Self> {
+        let exc = meta.excitation.as_ref()?;
+        Some(OperatingPoint {
+            speed_rad_s: meta.shaft_speed_hz? * 2.0 * std::f64::consts::PI,
+            excitation_hz: exc.frequency_hz,
+            force_n: exc.force_n,
+            quantity,
+        })
+    }
+}
+
+/// Tuning of the matcher.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MatcherConfig {
+    /// Width of the likelihood band, in units of the replicate distance `s²`.
+    pub band: f64,
+    /// "No good match" beyond this multiple of the library's nearest-neighbour distance.
+    pub no_match_factor: f64,
+    /// Nearest entries reported.
+    pub nearest: usize,
+}
+
+impl Default for MatcherConfig {
+    fn default() -> Self {
+        MatcherConfig {
+            band: 2.0,
+            no_match_factor: 3.0,
+            nearest: 5,
+        }
+    }
+}
+
+/// Why a record could not be matched.
+#[derive(Debug, thiserror::Error)]
+pub enum MatchError {
+    /// An operating value outside the library's grid.
+    #[error("{what} {got} is outside the library's grid ({low}–{high}); the library cannot be used at this operating point")]
+    OutsideGrid {
+        /// Which axis.
+        what: &'static str,
+        /// The value asked for.
+        got: f64,
+        /// Grid minimum.
+        low: f64,
+        /// Grid maximum.
+        high: f64,
+    },
+    /// The record is of another quantity than the library's.
+    #[error("the record is {got:?} but the library holds {library:?}")]
+    Quantity {
+        /// The record's.
+        got: Quantity,
+        /// The library's.
+        library: Quantity,
+    },
+    /// A record of another length or rate than the library's window.
+    #[error("the window has {got} samples at {rate} Hz; the library's entries are windows of {expected} samples at {library_rate} Hz")]
+    Window {
+        /// Samples given.
+        got: usize,
+        /// Their rate.
+        rate: f64,
+        /// Library window.
+        expected: usize,
+        /// Library rate.
+        library_rate: f64,
+    },
+    /// The library cannot support matching (empty, no usable feature, ...).
+    #[error("the library cannot be matched against: {0}")]
+    Library(String),
+    /// Feature extraction failed.
+    #[error(transparent)]
+    Features(#[from] FeatureError),
+}
+
+/// Features never matched on.
+pub const EXCLUDED: &[&str] = &["mean"];
+
+/// A value with its interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Interval {
+    /// Best estimate.
+    pub estimate: f64,
+    /// Lower bound.
+    pub low: f64,
+    /// Upper bound.
+    pub high: f64,
+}
+
+/// Depth with its interval; `saturated`: the matching depths reach beyond
+/// [`SATURATION_DEPTH_MM`], so the depth is only known to be at least `low`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DepthInterval {
+    /// Best estimate, mm.
+    pub estimate: f64,
+    /// Lower bound, mm.
+    pub low: f64,
+    /// Upper bound, mm (the library's deepest node when saturated).
+    pub high: f64,
+    /// Deeper than the depth where the drop saturates.
+    pub saturated: bool,
+}
+
+/// One library entry as evidence.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Neighbour {
+    /// Entry index (for an interpolated operating point: the entry of the nearest node).
+    pub index: usize,
+    /// Distance `D`.
+    pub distance: f64,
+    /// Its shape.
+    pub shape: &'static str,
+    /// Its length, mm.
+    pub length_mm: f64,
+    /// Its depth, mm.
+    pub depth_mm: f64,
+}
+
+/// The estimate of one record.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Estimate {
+    /// A defect is present (the best match is not the healthy entry).
+    pub defect: bool,
+    /// Shape of the best match (`none` when healthy).
+    pub shape: &'static str,
+    /// Weight share of that shape among the classes in the band, 0–1.
+    pub shape_share: f64,
+    /// Weight share of the healthy class in the band, 0–1.
+    pub healthy_share: f64,
+    /// Length L, mm (0 when healthy).
+    pub length_mm: Interval,
+    /// Depth H_d, mm (0 when healthy).
+    pub depth_mm: DepthInterval,
+    /// `D_ref / D_best`, capped at 1: 1 is as close as the library's own neighbours.
+    pub match_quality: f64,
+    /// Nothing in the library fits (`D_best > no_match_factor · D_ref`).
+    pub no_match: bool,
+    /// Distance of the best match.
+    pub best_distance: f64,
+    /// Classes in the band.
+    pub band_size: usize,
+    /// Nearest entries, nearest first.
+    pub nearest: Vec<Neighbour>,
+}
+
+impl WindowEstimate for Estimate {
+    fn class(&self) -> &str {
+        if self.no_match {
+            "no_match"
+        } else if self.defect {
+            self.shape
+        } else {
+            "healthy"
+        }
+    }
+    fn confidence(&self) -> f64 {
+        let share = if self.defect {
+            self.shape_share
+        } else {
+            self.healthy_share
+        };
+        (share * self.match_quality).clamp(0.0, 1.0)
+    }
+}
+
+/// Shape, length bits, width bits, operating node of a group of noise replicates.
+type ReplicateKey = (DefectShape, u64, u64, (usize, usize, usize));
+
+/// A defect class of the grid: shape, depth, length, width.
+#[derive(Debug, Clone, Copy)]
+struct Class {
+    shape: DefectShape,
+    depth_mm: f64,
+    length_mm: f64,
+}
+
+/// A library prepared for matching.
+#[derive(Debug, Clone)]
+pub struct Matcher {
+    config: MatcherConfig,
+    schema: Arc<FeatureSchema>,
+    /// Library feature indices used, their log flag, centre and spread.
+    used: Vec<usize>,
+    log: Vec<bool>,
+    centre: Vec<f64>,
+    spread: Vec<f64>,
+    weight: Vec<f64>,
+    /// Standardised features per entry (over `used`).
+    z: Vec<Vec<f64>>,
+    classes: Vec<Class>,
+    /// (class, speed, excitation, force) → entry.
+    at: HashMap<(usize, usize, usize, usize), usize>,
+    speeds: Vec<f64>,
+    excitations: Vec<f64>,
+    forces: Vec<f64>,
+    lengths: Vec<f64>,
+    depths: Vec<f64>,
+    quantity: Quantity,
+    sample_rate_hz: f64,
+    window_samples: usize,
+    replicate_d2: f64,
+    replicate_d2_defect: f64,
+    reference_distance: f64,
+    extractor: Extractor,
+    op: Option<OperatingPoint>,
+}
+
+/// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
+/// scratch buffers and is not `Clone`).
+#[derive(Debug)]
+struct Extractor {
+    inner: FeatureExtractor,
+    config: FeatureConfig,
+    rate: f64,
+    window: usize,
+    units: Units,
+}
+
+impl Extractor {
+    fn new(
+        config: FeatureConfig,
+        rate: f64,
+        window: usize,
+        units: Units,
+    ) -> Result<Self, FeatureError> {
+        Ok(Extractor {
+            inner: FeatureExtractor::new(config.clone(), rate, window, &units)?,
+            config,
+            rate,
+            window,
+            units,
+        })
+    }
+}
+
+impl Clone for Extractor {
+    fn clone(&self) -> Self {
+        // The same arguments succeeded when `self` was built.
+        Extractor::new(
+            self.config.clone(),
+            self.rate,
+            self.window,
+            self.units.clone(),
+        )
+        .expect("an extractor rebuilt from arguments that built one")
+    }
+}
+
+fn axis(values: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut v: Vec<f64> = values.collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1.0));
+    v
+}
+
+fn find(axis: &[f64], x: f64) -> Option<usize> {
+    axis.iter()
+        .position(|&a| (a - x).abs() <= 1e-9 * a.abs().max(1.0))
+}
+
+/// Bracketing nodes of `x` on `axis` with linear weights.
+fn bracket(axis: &[f64], x: f64, what: &'static str) -> Result<Vec<(usize, f64)>, MatchError> {
+    if let Some(i) = find(axis, x) {
+        return Ok(vec![(i, 1.0)]);
+    }
+    let (low, high) = (axis[0], axis[axis.len() - 1]);
+    if !(x.is_finite() && x > low && x < high) {
+        return Err(MatchError::OutsideGrid {
+            what,
+            got: x,
+            low,
+            high,
+        });
+    }
+    let j = axis.iter().position(|&a| a > x).unwrap_or(axis.len() - 1);
+    let t = (x - axis[j - 1]) / (axis[j] - axis[j - 1]);
+    Ok(vec![(j - 1, 1.0 - t), (j, t)])
+}
+
+fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = ((v.len() - 1) as f64 * p).round() as usize;
+    v[k]
+}
+
+impl Matcher {
+    /// Prepare `library` for matching with the default configuration.
+    ///
+    /// # Errors
+    /// [`MatchError::Library`] for an empty library or one without a usable feature.
+    pub fn new(library: &SignatureLibrary) -> Result<Self, MatchError> {
+        Self::with_config(library, MatcherConfig::default())
+    }
+
+    /// Prepare `library` for matching.
+    ///
+    /// # Errors
+    /// As [`Matcher::new`].
+    pub fn with_config(
+        library: &SignatureLibrary,
+        config: MatcherConfig,
+    ) -> Result<Self, MatchError> {
+        let entries = library.entries();
+        if entries.is_empty() {
+            return Err(MatchError::Library("no entries".into()));
+        }
+        let header = library.header();
+        let nf = library.schema().names.len();
+        // Features finite everywhere and not constant.
+        let mut used = Vec::new();
+        let mut log = Vec::new();
+        for f in 0..nf {
+            // The DC level: not a vibration signature (AC-coupled sensors, drifting
+            // offsets), and nearly noise-free in simulation, so it would dominate.
+            if EXCLUDED.contains(&library.schema().names[f].as_str()) {
+                continue;
+            }
+            let col: Vec<f64> = entries.iter().map(|e| e.features.values()[f]).collect();
+            if col.iter().any(|x| !x.is_finite()) {
+                continue;
+            }
+            let (mn, mx) = col
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                });
+            if mx <= mn {
+                continue;
+            }
+            used.push(f);
+            log.push(mn > 0.0 && mx / mn > 100.0);
+        }
+        if used.is_empty() {
+            return Err(MatchError::Library(
+                "no feature varies across entries".into(),
+            ));
+        }
+        let tr = |k: usize, x: f64| if log[k] { x.ln() } else { x };
+        let raw: Vec<Vec<f64>> = entries
+            .iter()
+            .map(|e| {
+                used.iter()
+                    .enumerate()
+                    .map(|(k, &f)| tr(k, e.features.values()[f]))
+                    .collect()
+            })
+            .collect();
+        let n = entries.len() as f64;
+        let m = used.len();
+        let centre: Vec<f64> = (0..m)
+            .map(|k| raw.iter().map(|r| r[k]).sum::<f64>() / n)
+            .collect();
+        let spread: Vec<f64> = (0..m)
+            .map(|k| {
+                let v = raw.iter().map(|r| (r[k] - centre[k]).powi(2)).sum::<f64>() / n;
+                v.sqrt().max(f64::MIN_POSITIVE)
+            })
+            .collect();
+        let z: Vec<Vec<f64>> = raw
+            .iter()
+            .map(|r| (0..m).map(|k| (r[k] - centre[k]) / spread[k]).collect())
+            .collect();
+
+        let speeds = axis(entries.iter().map(|e| e.inputs.speed_rad_s));
+        let excitations = axis(entries.iter().map(|e| e.inputs.excitation_hz));
+        let forces = axis(entries.iter().map(|e| e.inputs.force_n));
+        let lengths = axis(
+            entries
+                .iter()
+                .filter(|e| e.inputs.shape != DefectShape::None)
+                .map(|e| e.inputs.length_mm),
+        );
+        let depths = axis(
+            entries
+                .iter()
+                .filter(|e| e.inputs.shape != DefectShape::None)
+                .map(|e| e.inputs.depth_mm),
+        );
+        let mut classes: Vec<Class> = Vec::new();
+        let mut class_of: HashMap<(DefectShape, u64, u64, u64), usize> = HashMap::new();
+        let mut at = HashMap::new();
+        let mut op_of = Vec::with_capacity(entries.len());
+        for (i, e) in entries.iter().enumerate() {
+            let p = &e.inputs;
+            let key = (
+                p.shape,
+                p.depth_mm.to_bits(),
+                p.length_mm.to_bits(),
+                p.width_mm.to_bits(),
+            );
+            let c = *class_of.entry(key).or_insert_with(|| {
+                classes.push(Class {
+                    shape: p.shape,
+                    depth_mm: p.depth_mm,
+                    length_mm: p.length_mm,
+                });
+                classes.len() - 1
+            });
+            let o = (
+                find(&speeds, p.speed_rad_s).unwrap_or(0),
+                find(&excitations, p.excitation_hz).unwrap_or(0),
+                find(&forces, p.force_n).unwrap_or(0),
+            );
+            at.insert((c, o.0, o.1, o.2), i);
+            op_of.push(o);
+        }
+
+        // Noise variance from replicates; between-class variance per operating point.
+        let mut groups: HashMap<ReplicateKey, Vec<usize>> = HashMap::new();
+        for (i, e) in entries.iter().enumerate() {
+            let p = &e.inputs;
+            if p.shape != DefectShape::None && p.depth_mm >= REPLICATE_MIN_DEPTH_MM {
+                groups
+                    .entry((
+                        p.shape,
+                        p.length_mm.to_bits(),
+                        p.width_mm.to_bits(),
+                        op_of[i],
+                    ))
+                    .or_default()
+                    .push(i);
+            } else if p.shape == DefectShape::None || p.depth_mm <= SHALLOW_MAX_DEPTH_MM {
+                // Healthy and barely-loaded shallow defects: the noise of a quiet signal.
+                groups
+                    .entry((DefectShape::None, 0, 0, op_of[i]))
+                    .or_default()
+                    .push(i);
+            }
+        }
+        let mut within = vec![0.0; m];
+        let mut dof = 0usize;
+        for g in groups.values().filter(|g| g.len() > 1) {
+            for k in 0..m {
+                let mean = g.iter().map(|&i| z[i][k]).sum::<f64>() / g.len() as f64;
+                within[k] += g.iter().map(|&i| (z[i][k] - mean).powi(2)).sum::<f64>();
+            }
+            dof += g.len() - 1;
+        }
+        let mut by_op: HashMap<(usize, usize, usize), Vec<usize>> = HashMap::new();
+        for (i, o) in op_of.iter().enumerate() {
+            by_op.entry(*o).or_default().push(i);
+        }
+        let mut between = vec![0.0; m];
+        for g in by_op.values() {
+            for k in 0..m {
+                let mean = g.iter().map(|&i| z[i][k]).sum::<f64>() / g.len() as f64;
+                between[k] += g.iter().map(|&i| (z[i][k] - mean).powi(2)).sum::<f64>()
+                    / g.len() as f64
+                    / by_op.len() as f64;
+            }
+        }
+        let weight: Vec<f64> = (0..m)
+            .map(|k| {
+                if dof == 0 {
+                    1.0
+                } else {
+                    let w = (within[k] / dof as f64).max(1e-12);
+                    (between[k] / w).min(1e6)
+                }
+            })
+            .collect();
+
+        let mut me = Matcher {
+            config,
+            schema: Arc::clone(library.schema()),
+            used,
+            log,
+            centre,
+            spread,
+            weight,
+            z,
+            classes,
+            at,
+            speeds,
+            excitations,
+            forces,
+            lengths,
+            depths,
+            quantity: header.quantity,
+            sample_rate_hz: header.sample_rate_hz,
+            window_samples: header.window_samples,
+            replicate_d2: f64::NAN,
+            replicate_d2_defect: f64::NAN,
+            reference_distance: f64::NAN,
+            extractor: Extractor::new(
+                library.feature_config().clone(),
+                header.sample_rate_hz,
+                header.window_samples,
+                header.quantity.units(),
+            )?,
+            op: None,
+        };
+        // Replicate distance s² and the nearest-neighbour reference D_ref.
+        let (mut quiet, mut loud) = (Vec::new(), Vec::new());
+        for (key, g) in &groups {
+            let rep = if key.0 == DefectShape::None {
+                &mut quiet
+            } else {
+                &mut loud
+            };
+            for (a, &i) in g.iter().enumerate() {
+                for &j in &g[a + 1..] {
+                    rep.push(me.d2(&me.z[i], &me.z[j]));
+                }
+            }
+        }
+        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+        me.replicate_d2 = mean(&quiet).or(mean(&loud)).unwrap_or(1.0);
+        me.replicate_d2_defect = mean(&loud).unwrap_or(me.replicate_d2);
+        let mut nn = Vec::new();
+        for g in by_op.values() {
+            for &i in g {
+                let d = g
+                    .iter()
+                    .filter(|&&j| j != i)
+                    .map(|&j| me.d2(&me.z[i], &me.z[j]))
+                    .fold(f64::INFINITY, f64::min);
+                if d.is_finite() {
+                    nn.push(d.sqrt());
+                }
+            }
+        }
+        me.reference_distance = percentile(nn, 0.95);
+        if !me.reference_distance.is_finite() || me.reference_distance <= 0.0 {
+            me.reference_distance = me.replicate_d2.sqrt();
+        }
+        Ok(me)
+    }
+
+    /// The matcher fixed at an operating point, for [`WindowEstimator`] (windows carry no
+    /// operating point of their own beyond the stream's metadata).
+    pub fn at(mut self, op: OperatingPoint) -> Self {
+        self.op = Some(op);
+        self
+    }
+
+    /// Mean `D²` between noise replicates of the library (`s²`): of quiet signals
+    /// (healthy and shallowest defects), and of saturated deep defects.
+    pub fn replicate_d2(&self) -> (f64, f64) {
+        (self.replicate_d2, self.replicate_d2_defect)
+    }
+
+    /// The library's nearest-neighbour reference distance `D_ref`.
+    pub fn reference_distance(&self) -> f64 {
+        self.reference_distance
+    }
+
+    /// Names and weights of the features used, heaviest first.
+    pub fn weights(&self) -> Vec<(String, f64)> {
+        let mut v: Vec<(String, f64)> = self
+            .used
+            .iter()
+            .zip(&self.weight)
+            .map(|(&f, &w)| (self.schema.names[f].clone(), w))
+            .collect();
+        v.sort_by(|a, b| b.1.total_cmp(&a.1));
+        v
+    }
+
+    fn d2(&self, a: &[f64], b: &[f64]) -> f64 {
+        let (mut s, mut w) = (0.0, 0.0);
+        for k in 0..a.len() {
+            let d = a[k] - b[k];
+            if d.is_finite() {
+                s += self.weight[k] * d * d;
+                w += self.weight[k];
+            }
+        }
+        if w > 0.0 {
+            s / w
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    fn standardise(&self, v: &FeatureVector) -> Vec<f64> {
+        self.used
+            .iter()
+            .enumerate()
+            .map(|(k, &f)| {
+                let x = self
+                    .schema
+                    .names
+                    .get(f)
+                    .and_then(|name| v.get(name))
+                    .unwrap_or(f64::NAN);
+                let t = if self.log[k] {
+                    if x > 0.0 {
+                        x.ln()
+                    } else {
+                        f64::NAN
+                    }
+                } else {
+                    x
+                };
+                (t - self.centre[k]) / self.spread[k]
+            })
+            .collect()
+    }
+
+    /// Match features (extracted with the library's extractor) at an operating point.
+    ///
+    /// # Errors
+    /// [`MatchError::OutsideGrid`], [`MatchError::Quantity`].
+    pub fn estimate_features(
+        &self,
+        features: &FeatureVector,
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        if op.quantity != self.quantity {
+            return Err(MatchError::Quantity {
+                got: op.quantity,
+                library: self.quantity,
+            });
+        }
+        let bs = bracket(&self.speeds, op.speed_rad_s, "speed (rad/s)")?;
+        let be = bracket(&self.excitations, op.excitation_hz, "excitation (Hz)")?;
+        let bf = bracket(&self.forces, op.force_n, "force (N)")?;
+        let q = self.standardise(features);
+        let m = self.used.len();
+        // (class, representative entry, D²)
+        let mut cands: Vec<(usize, usize, f64)> = Vec::new();
+        let mut at_op: Vec<(usize, Vec<f64>)> = Vec::new();
+        'class: for c in 0..self.classes.len() {
+            let mut zi = vec![0.0; m];
+            let (mut rep, mut best_w) = (0usize, -1.0);
+            for &(s, ws) in &bs {
+                for &(e, we) in &be {
+                    for &(f, wf) in &bf {
+                        let w = ws * we * wf;
+                        let Some(&i) = self.at.get(&(c, s, e, f)) else {
+                            continue 'class;
+                        };
+                        if w > best_w {
+                            best_w = w;
+                            rep = i;
+                        }
+                        for (acc, x) in zi.iter_mut().zip(&self.z[i]) {
+                            *acc += w * x;
+                        }
+                    }
+                }
+            }
+            cands.push((c, rep, self.d2(&q, &zi)));
+            at_op.push((c, zi));
+        }
+        // Classes the library cannot tell from the healthy entry at this operating point
+        // (D² to it within the band): a match to one of them is no detection.
+        let s2 = self.replicate_d2;
+        let healthy_z = at_op
+            .iter()
+            .find(|(c, _)| self.classes[*c].shape == DefectShape::None)
+            .map(|(_, z)| z.clone());
+        let mut healthy_like = vec![false; self.classes.len()];
+        for (c, zi) in &at_op {
+            healthy_like[*c] = self.classes[*c].shape == DefectShape::None
+                || healthy_z
+                    .as_ref()
+                    .is_some_and(|h| self.d2(h, zi) <= self.config.band * s2);
+        }
+        if cands.is_empty() {
+            return Err(MatchError::Library(
+                "no class has entries at every bracketing node".into(),
+            ));
+        }
+        cands.sort_by(|a, b| a.2.total_cmp(&b.2));
+        let best = cands[0];
+        // Noise moves the features of a quiet (healthy-like) signal more than those of an
+        // impulsive one: the band uses the replicate distance of the best match's kind.
+        let s2 = if healthy_like[best.0] {
+            s2
+        } else {
+            self.replicate_d2_defect
+        };
+        let band: Vec<(usize, f64)> = cands
+            .iter()
+            .take_while(|c| c.2 <= best.2 + self.config.band * s2)
+            .map(|c| (c.0, (-(c.2 - best.2) / (2.0 * s2)).exp()))
+            .collect();
+        let total: f64 = band.iter().map(|b| b.1).sum();
+        let bc = self.classes[best.0];
+        let defect = !healthy_like[best.0];
+        let share = |pred: &dyn Fn(&Class) -> bool| {
+            band.iter()
+                .filter(|b| pred(&self.classes[b.0]))
+                .map(|b| b.1)
+                .sum::<f64>()
+                / total
+        };
+        let healthy_share = band
+            .iter()
+            .filter(|b| healthy_like[b.0])
+            .map(|b| b.1)
+            .sum::<f64>()
+            / total;
+        let shape_share = share(&|c| c.shape == bc.shape);
+        let defects: Vec<(Class, f64)> = band
+            .iter()
+            .filter(|b| !healthy_like[b.0])
+            .map(|b| (self.classes[b.0], b.1))
+            .collect();
+        let (length_mm, depth_mm) = if defect && !defects.is_empty() {
+            let wsum: f64 = defects.iter().map(|d| d.1).sum();
+            let l_est = defects.iter().map(|d| d.0.length_mm * d.1).sum::<f64>() / wsum;
+            let l_lo = defects
+                .iter()
+                .map(|d| d.0.length_mm)
+                .fold(f64::INFINITY, f64::min);
+            let l_hi = defects.iter().map(|d| d.0.length_mm).fold(0.0, f64::max);
+            let d_est = (defects.iter().map(|d| d.0.depth_mm.ln() * d.1).sum::<f64>() / wsum).exp();
+            let d_lo = defects
+                .iter()
+                .map(|d| d.0.depth_mm)
+                .fold(f64::INFINITY, f64::min);
+            let d_hi = defects.iter().map(|d| d.0.depth_mm).fold(0.0, f64::max);
+            let saturated = d_hi > SATURATION_DEPTH_MM;
+            let (dl, dh) = (
+                half_step(&self.depths, d_lo, true),
+                half_step(&self.depths, d_hi, true),
+            );
+            (
+                Interval {
+                    estimate: l_est,
+                    low: half_step(&self.lengths, l_lo, false).0,
+                    high: half_step(&self.lengths, l_hi, false).1,
+                },
+                DepthInterval {
+                    estimate: d_est,
+                    low: dl.0,
+                    high: if saturated {
+                        *self.depths.last().unwrap_or(&d_hi)
+                    } else {
+                        dh.1
+                    },
+                    saturated,
+                },
+            )
+        } else {
+            (
+                Interval {
+                    estimate: 0.0,
+                    low: 0.0,
+                    high: 0.0,
+                },
+                DepthInterval {
+                    estimate: 0.0,
+                    low: 0.0,
+                    high: 0.0,
+                    saturated: false,
+                },
+            )
+        };
+        let best_distance = best.2.sqrt();
+        let nearest = cands
+            .iter()
+            .take(self.config.nearest)
+            .map(|c| {
+                let k = self.classes[c.0];
+                Neighbour {
+                    index: c.1,
+                    distance: c.2.sqrt(),
+                    shape: k.shape.name(),
+                    length_mm: k.length_mm,
+                    depth_mm: k.depth_mm,
+                }
+            })
+            .collect();
+        Ok(Estimate {
+            defect,
+            shape: if defect { bc.shape.name() } else { "none" },
+            shape_share,
+            healthy_share,
+            length_mm,
+            depth_mm,
+            match_quality: (self.reference_distance / best_distance.max(1e-300)).min(1.0),
+            no_match: best_distance > self.config.no_match_factor * self.reference_distance,
+            best_distance,
+            band_size: band.len(),
+            nearest,
+        })
+    }
+
+    /// Extract the features of one library-sized window and match them at `op`.
+    ///
+    /// # Errors
+    /// [`MatchError::Window`] for another length or rate than the library's; as
+    /// [`Matcher::estimate_features`].
+    pub fn estimate_record_at(
+        &mut self,
+        record: &Record,
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        if record.len() != self.window_samples
+            || (record.meta.sample_rate_hz - self.sample_rate_hz).abs() > 1e-9 * self.sample_rate_hz
+        {
+            return Err(MatchError::Window {
+                got: record.len(),
+                rate: record.meta.sample_rate_hz,
+                expected: self.window_samples,
+                library_rate: self.sample_rate_hz,
+            });
+        }
+        // Fault frequencies follow the shaft speed of the operating point.
+        let mut r = record.clone();
+        r.meta.shaft_speed_hz = Some(op.speed_rad_s / (2.0 * std::f64::consts::PI));
+        let v = self.extractor.inner.extract(&r)?;
+        self.estimate_features(&v, op)
+    }
+
+    /// Match one window at the operating point of [`Matcher::at`], or else of the
+    /// record's metadata (quantity: the library's).
+    ///
+    /// # Errors
+    /// [`MatchError::Library`] when no operating point is known; as
+    /// [`Matcher::estimate_record_at`].
+    pub fn estimate_record(&mut self, record: &Record) -> Result<Estimate, MatchError> {
+        let op = self
+            .op
+            .or_else(|| OperatingPoint::from_meta(&record.meta, self.quantity))
+            .ok_or_else(|| {
+                MatchError::Library(
+                    "no operating point: the record states no shaft speed and excitation".into(),
+                )
+            })?;
+        self.estimate_record_at(record, &op)
+    }
+}
+
+/// The bounds of the cell around node `x` on `axis`: halfway (geometric mean if `log`)
+/// to each neighbour; the node itself at the ends.
+fn half_step(axis: &[f64], x: f64, log: bool) -> (f64, f64) {
+    let i = find(axis, x);
+    let mid = |a: f64, b: f64| if log { (a * b).sqrt() } else { (a + b) / 2.0 };
+    match i {
+        None => (x, x),
+        Some(i) => (
+            if i > 0 { mid(axis[i - 1], x) } else { x },
+            if i + 1 < axis.len() {
+                mid(x, axis[i + 1])
+            } else {
+                x
+            },
+        ),
+    }
+}
+
+impl WindowEstimator for Matcher {
+    type Estimate = Estimate;
+    type Error = MatchError;
+
+    fn estimate(&mut self, window: &Record) -> Result<Estimate, MatchError> {
+        self.estimate_record(window)
+    }
+
+    /// The library's entries are windows of one length: a stream shorter than that
+    /// cannot be matched.
+    fn replan(&self, len: usize) -> Result<Self, MatchError> {
+        if len == self.window_samples {
+            Ok(self.clone())
+        } else {
+            Err(MatchError::Window {
+                got: len,
+                rate: self.sample_rate_hz,
+                expected: self.window_samples,
+                library_rate: self.sample_rate_hz,
+            })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bracket_exact_between_outside() {
+        let a = [12.0, 16.0, 20.0];
+        assert_eq!(bracket(&a, 16.0, "s").unwrap(), vec![(1, 1.0)]);
+        let b = bracket(&a, 13.0, "s").unwrap();
+        assert_eq!(b[0].0, 0);
+        assert!((b[0].1 - 0.75).abs() < 1e-12 && (b[1].1 - 0.25).abs() < 1e-12);
+        assert!(matches!(
+            bracket(&a, 25.0, "s"),
+            Err(MatchError::OutsideGrid { .. })
+        ));
+        assert!(bracket(&a, f64::NAN, "s").is_err());
+        assert_eq!(bracket(&[50.0], 50.0, "f").unwrap(), vec![(0, 1.0)]);
+        assert!(bracket(&[50.0], 60.0, "f").is_err());
+    }
+
+    #[test]
+    fn half_steps() {
+        let l = [1.0, 2.0, 3.0];
+        assert_eq!(half_step(&l, 2.0, false), (1.5, 2.5));
+        assert_eq!(half_step(&l, 1.0, false), (1.0, 1.5));
+        let d = [0.01, 1.0];
+        let (lo, hi) = half_step(&d, 1.0, true);
+        assert!((lo - 0.1).abs() < 1e-12 && hi == 1.0);
+    }
+}
