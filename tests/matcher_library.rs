@@ -1,4 +1,19 @@
-//! Matching simulated records against the shipped library `signatures/liu2023`.
+//! Matching simulated records against the shipped library `signatures/liu2023`
+//! (1 s windows, 30 dB noise, noise seeds other than the library's).
+//!
+//! Measured (Matcher defaults, band 2·s², no-match at 3·D_ref), 2026-12-14:
+//! - library: replicate D² s² = 0.848 (quiet) / 0.217 (deep defects); leave-one-node-out
+//!   interpolation D² 0.712 (speed) / 0.341 (excitation); D_ref = 0.449; heaviest
+//!   weights rms 26, shape_factor 22, kurtosis 20, skewness 13.5.
+//! - healthy at 16 rad/s, 120 Hz, seeds 7 and 8: healthy (healthy share 0.86, 0.94;
+//!   D_best 0.39, 0.30).
+//! - half-sine L = 4.5 mm, 0.3 mm (off the length nodes) at 16/120, seeds 11, 12:
+//!   detected; best match a 9 mm rectangle (D 0.37, 0.41); length 5.3 [1, 10] mm;
+//!   depth saturated. On the node L = 5 mm the band is [4.5, 8.5] and [4.5, 5.5] mm.
+//! - the same defect at 14 rad/s, 110 Hz (interpolated): detected, match quality
+//!   0.43 / 0.35, length [1, 10] mm (the interpolation error widens the band).
+//! - shape is not resolved by one window: the best shape is right in 3 of 10 cases of
+//!   `explore` below.
 
 use std::path::Path;
 
@@ -42,8 +57,9 @@ fn healthy_and_off_grid_defect() {
     let (lib, grid) = load();
     let mut m = Matcher::new(&lib).unwrap();
     eprintln!(
-        "s2 {:?} dref {} top weights {:?}",
+        "s2 {:?} interp {:?} dref {} top weights {:?}",
         m.replicate_d2(),
+        m.interpolation_d2(),
         m.reference_distance(),
         &m.weights()[..10]
     );
@@ -73,6 +89,89 @@ fn healthy_and_off_grid_defect() {
 }
 
 #[test]
+fn between_nodes_interpolates_and_widens() {
+    let (lib, grid) = load();
+    let mut m = Matcher::new(&lib).unwrap();
+    let node = DefectNode {
+        shape: DefectShape::HalfSine,
+        depth_mm: 0.3,
+        length_mm: 4.5,
+        width_mm: 3.0,
+    };
+    let e = run(&mut m, &grid, node, 14.0, 110.0, 11);
+    assert!(e.defect, "{e:?}");
+    assert!(e.length_mm.low <= 4.5 && 4.5 <= e.length_mm.high, "{e:?}");
+    assert!(e.match_quality < 1.0, "{e:?}");
+}
+
+#[test]
+fn far_from_everything_is_no_match() {
+    let (lib, grid) = load();
+    let mut m = Matcher::new(&lib).unwrap();
+    let healthy = DefectNode {
+        shape: DefectShape::None,
+        depth_mm: 0.0,
+        length_mm: 0.0,
+        width_mm: 0.0,
+    };
+    let problem = grid.problem(&healthy, 16.0, 120.0, 50.0);
+    let traj = simulate(&problem, &grid.simulation_spec()).unwrap();
+    let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
+    // A spiky signal of another amplitude: nothing like the machine.
+    let mut rng = feeddiag::noise::Gaussian::new(5);
+    for (i, x) in rec.samples.iter_mut().enumerate() {
+        *x = 1e-4 * rng.sample() + if i % 37 == 0 { 1e-3 } else { 0.0 };
+    }
+    let e = m.estimate_record_at(&rec, &op(16.0, 120.0)).unwrap();
+    eprintln!("{e:?}");
+    assert!(e.no_match, "{e:?}");
+    assert!(e.match_quality < 0.34, "{e:?}");
+}
+
+#[test]
+fn streaming_diagnoser_runs_the_matcher_chunk_independently() {
+    use feeddiag::diagnose::stream::{StreamConfig, StreamingDiagnoser};
+    let (lib, grid) = load();
+    let m = Matcher::new(&lib).unwrap().at(op(16.0, 120.0));
+    let node = DefectNode {
+        shape: DefectShape::HalfSine,
+        depth_mm: 0.3,
+        length_mm: 4.5,
+        width_mm: 3.0,
+    };
+    let problem = grid.problem(&node, 16.0, 120.0, 50.0);
+    let spec = feeddiag::simulate::SimulationSpec {
+        duration_s: 2.0,
+        ..grid.simulation_spec()
+    };
+    let traj = simulate(&problem, &spec).unwrap();
+    let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
+    feeddiag::noise::add_noise(&mut rec.samples, 30.0, 3);
+    let run_chunks = |chunk: usize| {
+        let mut d =
+            StreamingDiagnoser::new(rec.meta.clone(), StreamConfig::default(), m.clone()).unwrap();
+        let mut out = Vec::new();
+        for c in rec.samples.chunks(chunk) {
+            out.extend(d.push(c).unwrap());
+        }
+        out.extend(d.finish().unwrap());
+        serde_json::to_string(&out).unwrap()
+    };
+    let whole = run_chunks(rec.samples.len());
+    assert_eq!(whole, run_chunks(1));
+    assert_eq!(whole, run_chunks(777));
+    let v: serde_json::Value = serde_json::from_str(&whole).unwrap();
+    assert_eq!(
+        v.as_array().unwrap().len(),
+        3,
+        "2 s, 1 s windows, 0.5 s hop"
+    );
+    for w in v.as_array().unwrap() {
+        assert_eq!(w["estimate"]["defect"], true, "{w}");
+    }
+}
+
+#[test]
 fn outside_grid_is_refused() {
     let (lib, _) = load();
     let m = Matcher::new(&lib).unwrap();
@@ -94,4 +193,41 @@ fn outside_grid_is_refused() {
         m.estimate_features(&v, &o),
         Err(MatchError::Quantity { .. })
     ));
+}
+
+#[test]
+#[ignore = "exploration: prints estimates"]
+fn explore() {
+    let (lib, grid) = load();
+    let mut m = Matcher::new(&lib).unwrap();
+    for (shape, l, d, s, f) in [
+        (DefectShape::HalfSine, 5.0, 0.316227766017, 16.0, 120.0),
+        (DefectShape::HalfSine, 4.5, 0.3, 16.0, 120.0),
+        (DefectShape::Rectangle, 3.0, 0.1, 16.0, 120.0),
+        (DefectShape::HalfSine, 4.5, 0.3, 14.0, 110.0),
+        (DefectShape::Triangle, 8.0, 0.05, 20.0, 140.0),
+    ] {
+        let node = DefectNode {
+            shape,
+            depth_mm: d,
+            length_mm: l,
+            width_mm: 3.0,
+        };
+        for seed in [11u64, 12] {
+            let e = run(&mut m, &grid, node, s, f, seed);
+            let near: Vec<_> = e
+                .nearest
+                .iter()
+                .map(|n| {
+                    (
+                        n.shape,
+                        n.length_mm,
+                        n.depth_mm,
+                        (n.distance * 1000.0).round() / 1000.0,
+                    )
+                })
+                .collect();
+            eprintln!("{shape:?} L{l} d{d} @{s}/{f} seed {seed}: defect {} {} L {:.2} [{}, {}] d {:.3} [{:.4},{}] sat {} q {:.2} band {} near {:?}", e.defect, e.shape, e.length_mm.estimate, e.length_mm.low, e.length_mm.high, e.depth_mm.estimate, e.depth_mm.low, e.depth_mm.high, e.depth_mm.saturated, e.match_quality, e.band_size, &near[..3]);
+        }
+    }
 }

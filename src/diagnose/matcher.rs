@@ -275,6 +275,9 @@ pub struct Matcher {
     window_samples: usize,
     replicate_d2: f64,
     replicate_d2_defect: f64,
+    /// Mean `D²` between the entries of an interior speed (0) or excitation (1) node and
+    /// their interpolation from the two neighbouring nodes (0 with fewer than 3 nodes).
+    interpolation_d2: [f64; 2],
     reference_distance: f64,
     extractor: Extractor,
     op: Option<OperatingPoint>,
@@ -559,6 +562,7 @@ impl Matcher {
             window_samples: header.window_samples,
             replicate_d2: f64::NAN,
             replicate_d2_defect: f64::NAN,
+            interpolation_d2: [0.0; 2],
             reference_distance: f64::NAN,
             extractor: Extractor::new(
                 library.feature_config().clone(),
@@ -599,6 +603,7 @@ impl Matcher {
             }
         }
         me.reference_distance = percentile(nn, 0.95);
+        me.interpolation_d2 = [me.leave_out_d2(0), me.leave_out_d2(1)];
         if !me.reference_distance.is_finite() || me.reference_distance <= 0.0 {
             me.reference_distance = me.replicate_d2.sqrt();
         }
@@ -616,6 +621,53 @@ impl Matcher {
     /// (healthy and shallowest defects), and of saturated deep defects.
     pub fn replicate_d2(&self) -> (f64, f64) {
         (self.replicate_d2, self.replicate_d2_defect)
+    }
+
+    /// Leave-one-node-out interpolation error on `axis` (0 speed, 1 excitation): mean
+    /// `D²` between each interior node's entries and the linear interpolation of its
+    /// neighbours'. The neighbours are twice as far apart as in use, so this bounds the
+    /// error at mid-cell from above.
+    fn leave_out_d2(&self, axis: usize) -> f64 {
+        let nodes = if axis == 0 {
+            &self.speeds
+        } else {
+            &self.excitations
+        };
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (&(c, s, e, f), &i) in &self.at {
+            let k = if axis == 0 { s } else { e };
+            if k == 0 || k + 1 >= nodes.len() {
+                continue;
+            }
+            let key = |k2: usize| {
+                if axis == 0 {
+                    (c, k2, e, f)
+                } else {
+                    (c, s, k2, f)
+                }
+            };
+            let (Some(&a), Some(&b)) = (self.at.get(&key(k - 1)), self.at.get(&key(k + 1))) else {
+                continue;
+            };
+            let t = (nodes[k] - nodes[k - 1]) / (nodes[k + 1] - nodes[k - 1]);
+            let zi: Vec<f64> = self.z[a]
+                .iter()
+                .zip(&self.z[b])
+                .map(|(x, y)| (1.0 - t) * x + t * y)
+                .collect();
+            sum += self.d2(&zi, &self.z[i]);
+            n += 1;
+        }
+        if n == 0 {
+            0.0
+        } else {
+            sum / n as f64
+        }
+    }
+
+    /// Leave-one-node-out interpolation `D²` on speed and excitation.
+    pub fn interpolation_d2(&self) -> [f64; 2] {
+        self.interpolation_d2
     }
 
     /// The library's nearest-neighbour reference distance `D_ref`.
@@ -745,11 +797,19 @@ impl Matcher {
         let best = cands[0];
         // Noise moves the features of a quiet (healthy-like) signal more than those of an
         // impulsive one: the band uses the replicate distance of the best match's kind.
-        let s2 = if healthy_like[best.0] {
-            s2
-        } else {
-            self.replicate_d2_defect
-        };
+        // Between nodes, the interpolation error adds to the noise: 4·t(1−t) times the
+        // leave-one-node-out error of that axis (its full value at mid-cell).
+        let interp: f64 = [(&bs, 0), (&be, 1)]
+            .iter()
+            .filter(|(b, _)| b.len() == 2)
+            .map(|(b, a)| 4.0 * b[0].1 * b[1].1 * self.interpolation_d2[*a])
+            .sum();
+        let s2 = interp
+            + if healthy_like[best.0] {
+                s2
+            } else {
+                self.replicate_d2_defect
+            };
         let band: Vec<(usize, f64)> = cands
             .iter()
             .take_while(|c| c.2 <= best.2 + self.config.band * s2)
@@ -851,7 +911,8 @@ impl Matcher {
             length_mm,
             depth_mm,
             match_quality: (self.reference_distance / best_distance.max(1e-300)).min(1.0),
-            no_match: best_distance > self.config.no_match_factor * self.reference_distance,
+            no_match: best.2
+                > (self.config.no_match_factor * self.reference_distance).powi(2) + interp,
             best_distance,
             band_size: band.len(),
             nearest,
