@@ -6,8 +6,14 @@
 //! (`windows` in the JSON, the same lines `feeddiag stream` prints) and the running
 //! estimate at the end (`fault`, `confidence`, `summary`). `severity`, `evidence`,
 //! `kurtosis` and `rms` are those of the representative window (the most confident of the
-//! verdict's class). `--mcap-out` also writes the samples and the windows to MCAP. The argument struct is meant to grow (a `--library LIB`
-//! flag for library matching sits beside `--bearing`).
+//! verdict's class). `--mcap-out` also writes the samples and the windows to MCAP.
+//!
+//! With `--library LIB` the windows are matched against a signature library instead
+//! ([`crate::diagnose::matcher`]), at the operating point of the file's metadata or of
+//! `--speed/--rpm`, `--freq`, `--force`, `--quantity`; the JSON's `defect`, `shape`,
+//! `length_mm`, `depth_mm`, `match_quality` are those of the representative window (the
+//! most confident window of the running verdict's class), `windows` has every window's
+//! estimate.
 
 use std::path::PathBuf;
 
@@ -119,7 +125,7 @@ fn run_stream<W: std::io::Write>(
     put(reports, &mut mcap)
 }
 
-/// Run `feeddiag diagnose`.
+/// Run `feeddiag diagnose` (with `--library`: library matching).
 ///
 /// # Errors
 /// Bad flags or an unreadable or unfit file (exit 2); an internal failure (exit 3).

@@ -12,22 +12,36 @@
 //!    entries.
 //! 3. **Weights.** Per feature, the Fisher ratio: variance across the entries of one
 //!    operating point (between classes), averaged over operating points, over the
-//!    *noise* variance. The noise variance is measured in the library itself: entries
-//!    deeper than [`REPLICATE_MIN_DEPTH_MM`] of the same shape, length and operating point
-//!    are noise replicates (beyond the per-ball preload deflection the ball leaves the
-//!    race in the defect whatever the depth, MODEL.md item 8), so their spread is the
-//!    measurement noise. Features that only follow the operating point (fault
-//!    frequencies) get weight 0.
+//!    *noise* variance, measured in the library itself from two kinds of noise
+//!    replicates: entries of the same shape, length and operating point at least
+//!    [`REPLICATE_MIN_DEPTH_MM`] deep (from ≈ 0.26 mm, for B = 3 mm, the drop is limited
+//!    by the ball, not the depth: MODEL.md item 8), and the healthy entry with the
+//!    defects at most [`SHALLOW_MAX_DEPTH_MM`] deep (the ball stays loaded). Features
+//!    that only follow the operating point (fault frequencies) get weight 0; the DC
+//!    `mean` is never used ([`EXCLUDED`]).
 //! 4. **Distance.** `D² = Σ w·Δz² / Σ w` over the features finite in the query.
-//!    `s²` = mean `D²` between noise replicates: the distance noise alone produces.
-//! 5. **Estimate.** The best class and every class with `D² ≤ D²_best + band·s²`
-//!    (default band 2); classes are weighted `exp(−(D² − D²_best) / (2 s²))`. Length and
-//!    depth intervals span the classes in the band, widened by half the grid step on each
-//!    side (a node stands for its cell; log scale for depth). `saturated` when the band
-//!    reaches beyond [`SATURATION_DEPTH_MM`]: depth is then only "at least `low`".
-//!    `match_quality` = `D_ref / D_best` capped at 1, with `D_ref` the 95th percentile
-//!    of the library's own nearest-neighbour distances; `no_match` when
-//!    `D_best > no_match_factor · D_ref` (default 3).
+//!    `s²` = mean `D²` between noise replicates, of the quiet kind when the best match
+//!    is healthy-like and of the deep kind otherwise (noise moves the features of a
+//!    quiet signal more). Between grid nodes `s²` grows by `4·t(1−t)` times the
+//!    leave-one-node-out interpolation `D²` of each interpolated axis.
+//! 5. **Estimate.** Classes the library cannot tell from the healthy entry at this
+//!    operating point (`D²` to it ≤ `band·s²`) are *healthy-like*: `defect` is false when
+//!    the best match is one. The band: every class with `D² ≤ D²_best + band·s²`
+//!    (default band 2), weighted `exp(−(D² − D²_best) / (2 s²))`. Length and depth
+//!    intervals span the defect classes in the band, widened by half the grid step on
+//!    each side (a node stands for its cell; log scale for depth). `saturated` when the
+//!    band reaches beyond [`SATURATION_DEPTH_MM`]: the depth is then only "at least
+//!    `low`", `high` is the deepest node. `match_quality` = `D_ref / D_best` capped at 1,
+//!    with `D_ref` the 95th percentile of the library's own nearest-neighbour
+//!    distances; `no_match` when `D_best² > (no_match_factor · D_ref)² + interpolation`
+//!    (default factor 3); `defect` and the intervals are then those of the nearest
+//!    class, for what they are worth.
+//!
+//! # Limits (measured)
+//! One 1 s window at 30 dB detects defects and calls healthy records healthy, but
+//! resolves neither shape nor, off the length nodes, length: the intervals say so
+//! (1–10 mm for an off-node 4.5 mm defect). Linear interpolation in speed is coarse
+//! (leave-one-node-out `D²` 0.71, about 3× the deep replicate noise).
 //!
 //! Measured on `signatures/liu2023/library.jsonl` (tests/matcher_library.rs): see the
 //! figures quoted in that file's doc comments.
