@@ -77,34 +77,9 @@ impl BearingArgs {
     }
 }
 
-/// The shaft speed, when the file does not carry it (or to override it).
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct SpeedArgs {
-    /// Shaft (motor) speed, rpm.
-    #[arg(long, conflicts_with = "speed")]
-    pub rpm: Option<f64>,
-    /// Shaft (motor) speed, rad/s.
-    #[arg(long)]
-    pub speed: Option<f64>,
-}
-
-impl SpeedArgs {
-    /// The speed given, Hz (revolutions per second).
-    ///
-    /// # Errors
-    /// A speed that is not finite and positive.
-    pub fn shaft_hz(&self) -> Result<Option<f64>> {
-        let (v, hz, flag) = match (self.rpm, self.speed) {
-            (Some(r), _) => (r, r / 60.0, "--rpm"),
-            (None, Some(w)) => (w, w / (2.0 * std::f64::consts::PI), "--speed"),
-            (None, None) => return Ok(None),
-        };
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{flag} {v} (expected a finite speed > 0)");
-        }
-        Ok(Some(hz))
-    }
-}
+/// The shaft-speed flags `features`, `diagnose` and `stream` share (one definition for
+/// every command: [`super::common::SpeedArgs`]).
+pub use super::common::SpeedArgs;
 
 #[derive(Serialize)]
 struct Row {

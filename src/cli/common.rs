@@ -47,8 +47,9 @@ impl MachineArgs {
     }
 }
 
-/// Motor speed as rad/s or rpm.
-#[derive(Debug, Clone, clap::Args)]
+/// Motor (shaft) speed as rad/s or rpm; for recordings, the speed when the file does not
+/// carry it (or to override it).
+#[derive(Debug, Clone, Default, clap::Args)]
 pub struct SpeedArgs {
     /// Motor speed ω_n, rad/s [default: 16].
     #[arg(
@@ -71,6 +72,22 @@ impl SpeedArgs {
             (None, Some(r)) => r * 2.0 * std::f64::consts::PI / 60.0,
             (None, None) => default,
         }
+    }
+
+    /// The speed given, Hz (revolutions per second), or `None` without either flag.
+    ///
+    /// # Errors
+    /// A speed that is not finite and positive.
+    pub fn shaft_hz(&self) -> anyhow::Result<Option<f64>> {
+        let (v, hz, flag) = match (self.rpm, self.speed) {
+            (Some(r), _) => (r, r / 60.0, "--rpm"),
+            (None, Some(w)) => (w, w / (2.0 * std::f64::consts::PI), "--speed"),
+            (None, None) => return Ok(None),
+        };
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{flag} {v} (expected a finite speed > 0)");
+        }
+        Ok(Some(hz))
     }
 }
 

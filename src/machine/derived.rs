@@ -225,19 +225,7 @@ impl Derived {
             self.m_s_kg,
             self.m_n_kg,
         ));
-        #[rustfmt::skip]
-        let c = Matrix3::new(
-            cb + cs, -cs,     0.0,
-            -cs,     cs + cn, -cn,
-            0.0,     -cn,     cn,
-        );
-        #[rustfmt::skip]
-        let k = Matrix3::new(
-            kb + ks, -ks,     0.0,
-            -ks,     ks + kn, -kn,
-            0.0,     -kn,     kn,
-        );
-        (mass, c, k)
+        (mass, chain(cb, cs, cn), chain(kb, ks, kn))
     }
 
     /// Linearised natural frequencies and modal damping ratios with the nut at `x_m`:
@@ -305,6 +293,19 @@ impl Derived {
             undamped_natural_frequencies_hz: undamped,
         })
     }
+}
+
+/// The matrix of the chain ground–bearing–screw–nut of Eq 29 with element `a` between
+/// ground and the bearing, `b` between bearing and screw, `c` between screw and nut
+/// (stiffnesses or damping coefficients).
+pub fn chain(a: f64, b: f64, c: f64) -> Matrix3<f64> {
+    #[rustfmt::skip]
+    let m = Matrix3::new(
+        a + b, -b,    0.0,
+        -b,    b + c, -c,
+        0.0,   -c,    c,
+    );
+    m
 }
 
 fn contact(what: &'static str, c: &Curvatures, e: f64) -> Result<PointContact, MachineError> {

@@ -11,6 +11,7 @@
 use nalgebra::Matrix3;
 use serde::Serialize;
 
+use crate::machine::derived::chain;
 use crate::machine::{Derived, Machine, MachineError};
 use crate::model::contact::AxialContact;
 
@@ -68,13 +69,7 @@ pub fn backbone(
     let ks = -k_lin[(0, 1)];
     let mh = Matrix3::from_diagonal(&mass.diagonal().map(|v| 1.0 / v.sqrt()));
     let solve = |kb: f64, kn: f64| -> Option<(f64, [f64; 3])> {
-        #[rustfmt::skip]
-        let k = Matrix3::new(
-            kb + ks, -ks,     0.0,
-            -ks,     ks + kn, -kn,
-            0.0,     -kn,     kn,
-        );
-        let e = (mh * k * mh).symmetric_eigen();
+        let e = (mh * chain(kb, ks, kn) * mh).symmetric_eigen();
         let mut idx: Vec<usize> = (0..3).collect();
         idx.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
         let i = *idx.get(mode)?;
@@ -83,8 +78,9 @@ pub fn backbone(
         let phi = [v[0] * mh[(0, 0)], v[1] * mh[(1, 1)], v[2] * mh[(2, 2)]];
         Some((w2.sqrt() / (2.0 * std::f64::consts::PI), phi))
     };
-    let kb0 = 2.0 * z * ball.stiffness(d.x_b0_m);
-    let kn0 = 2.0 * ns * nut.stiffness(d.x_n0_m);
+    // Tangent stiffnesses of the pair and the nut, from the linear matrix.
+    let kb0 = k_lin[(0, 0)] - ks;
+    let kn0 = k_lin[(2, 2)];
     let mut out = Vec::with_capacity(amplitudes_m.len());
     for &a in amplitudes_m {
         let (mut kb, mut kn) = (kb0, kn0);
