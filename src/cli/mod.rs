@@ -12,6 +12,7 @@ pub mod bearings;
 pub mod common;
 pub mod convert;
 pub mod diagnose;
+pub mod eval;
 pub mod features;
 pub mod input;
 pub mod library;
@@ -55,6 +56,8 @@ enum Command {
     Convert(convert::Args),
     /// Signature libraries: build (in shards, resumably), merge, info.
     Library(library::Args),
+    /// Score the library matcher on simulated cases off the grid nodes.
+    Eval(eval::Args),
 }
 
 /// An error that is the engine's fault, not the input's: exit status 3.
@@ -115,5 +118,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Convert(args) => convert::run(&args),
         Command::Library(a) => library::run(&a),
+        Command::Eval(a) => eval::run(&a),
     }
 }

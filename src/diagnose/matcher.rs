@@ -46,7 +46,7 @@
 //! Measured on `signatures/liu2023/library.jsonl` (tests/matcher_library.rs): see the
 //! figures quoted in that file's doc comments.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use serde::Serialize;
@@ -57,6 +57,7 @@ use crate::features::{
 };
 use crate::library::{DefectShape, SignatureLibrary};
 use crate::record::{Record, RecordMeta, Units};
+use crate::numeric::gamma::{chi2_isf, chi2_sf};
 use crate::simulate::Quantity;
 
 /// Defects at most this deep (mm, under half the saturation depth: the ball stays
@@ -107,6 +108,14 @@ pub struct MatcherConfig {
     pub no_match_factor: f64,
     /// Nearest entries reported.
     pub nearest: usize,
+    /// Order-line model: the false-alarm probability of one window's detection test.
+    pub false_alarm: f64,
+    /// Order-line model: the rise of `χ²` that bounds the intervals (3.84: 95 % for one
+    /// parameter, profiling out the others).
+    pub interval_chi2: f64,
+    /// Order-line model: "no good match" when the best fit's `χ²` tail probability is
+    /// below this.
+    pub no_match_p: f64,
 }
 
 impl Default for MatcherConfig {
@@ -115,6 +124,9 @@ impl Default for MatcherConfig {
             band: 2.0,
             no_match_factor: 3.0,
             nearest: 5,
+            false_alarm: 1e-3,
+            interval_chi2: 3.841_458_820_694_124,
+            no_match_p: 1e-3,
         }
     }
 }
@@ -230,6 +242,21 @@ pub struct Estimate {
     pub band_size: usize,
     /// Nearest entries, nearest first.
     pub nearest: Vec<Neighbour>,
+    /// The order-line model's test statistics (`None` for the generic feature distance).
+    pub statistic: Option<OrderStatistic>,
+}
+
+/// The goodness-of-fit statistics of the order-line model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OrderStatistic {
+    /// `χ²` of the record against the healthy entry.
+    pub chi2_healthy: f64,
+    /// `χ²` of the best fit (the healthy entry's when no defect is detected).
+    pub chi2_best: f64,
+    /// Components compared.
+    pub dof: usize,
+    /// Detection threshold on `chi2_healthy`: the `1 − false_alarm` point of `χ²_dof`.
+    pub threshold: f64,
 }
 
 impl WindowEstimate for Estimate {
@@ -278,7 +305,7 @@ pub struct Matcher {
     z: Vec<Vec<f64>>,
     classes: Vec<Class>,
     /// (class, speed, excitation, force) → entry.
-    at: HashMap<(usize, usize, usize, usize), usize>,
+    at: BTreeMap<(usize, usize, usize, usize), usize>,
     speeds: Vec<f64>,
     excitations: Vec<f64>,
     forces: Vec<f64>,
@@ -295,6 +322,8 @@ pub struct Matcher {
     reference_distance: f64,
     extractor: Extractor,
     op: Option<OperatingPoint>,
+    /// The order-line model, when the library has the order features.
+    orders: Option<OrderModel>,
 }
 
 /// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
@@ -472,8 +501,8 @@ impl Matcher {
                 .map(|e| e.inputs.depth_mm),
         );
         let mut classes: Vec<Class> = Vec::new();
-        let mut class_of: HashMap<(DefectShape, u64, u64, u64), usize> = HashMap::new();
-        let mut at = HashMap::new();
+        let mut class_of: BTreeMap<(DefectShape, u64, u64, u64), usize> = BTreeMap::new();
+        let mut at = BTreeMap::new();
         let mut op_of = Vec::with_capacity(entries.len());
         for (i, e) in entries.iter().enumerate() {
             let p = &e.inputs;
@@ -501,7 +530,7 @@ impl Matcher {
         }
 
         // Noise variance from replicates; between-class variance per operating point.
-        let mut groups: HashMap<ReplicateKey, Vec<usize>> = HashMap::new();
+        let mut groups: BTreeMap<ReplicateKey, Vec<usize>> = BTreeMap::new();
         for (i, e) in entries.iter().enumerate() {
             let p = &e.inputs;
             if p.shape != DefectShape::None && p.depth_mm >= REPLICATE_MIN_DEPTH_MM {
@@ -531,7 +560,7 @@ impl Matcher {
             }
             dof += g.len() - 1;
         }
-        let mut by_op: HashMap<(usize, usize, usize), Vec<usize>> = HashMap::new();
+        let mut by_op: BTreeMap<(usize, usize, usize), Vec<usize>> = BTreeMap::new();
         for (i, o) in op_of.iter().enumerate() {
             by_op.entry(*o).or_default().push(i);
         }
@@ -585,6 +614,7 @@ impl Matcher {
                 header.quantity.units(),
             )?,
             op: None,
+            orders: None,
         };
         // Replicate distance s² and the nearest-neighbour reference D_ref.
         let (mut quiet, mut loud) = (Vec::new(), Vec::new());
@@ -620,6 +650,10 @@ impl Matcher {
         me.interpolation_d2 = [me.leave_out_d2(0), me.leave_out_d2(1)];
         if !me.reference_distance.is_finite() || me.reference_distance <= 0.0 {
             me.reference_distance = me.replicate_d2.sqrt();
+        }
+        if let Some(mut om) = OrderModel::new(library) {
+            om.loo = me.order_loo(&om);
+            me.orders = Some(om);
         }
         Ok(me)
     }
@@ -751,6 +785,81 @@ impl Matcher {
         features: &FeatureVector,
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
+        self.estimate_features_mean(std::slice::from_ref(features), op)
+    }
+
+    /// Match the mean of several windows' features (each extracted with the library's
+    /// extractor): the standardised features are averaged, and the noise part of `s²`
+    /// shrinks by the number of windows (independent noise), while the interpolation
+    /// part does not.
+    ///
+    /// # Errors
+    /// As [`Matcher::estimate_features`]; [`MatchError::Library`] for no window.
+    pub fn estimate_features_mean(
+        &self,
+        windows: &[FeatureVector],
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        if windows.is_empty() {
+            return Err(MatchError::Library("no window to match".into()));
+        }
+        if let Some(om) = &self.orders {
+            if op.quantity != self.quantity {
+                return Err(MatchError::Quantity {
+                    got: op.quantity,
+                    library: self.quantity,
+                });
+            }
+            // The mean of the windows' components; its noise variance is the mean of
+            // theirs over the number of windows.
+            let n = om.len();
+            let (mut y, mut count, mut v) = (vec![0.0; n], vec![0usize; n], 0.0);
+            for w in windows {
+                for (j, x) in order_components(&om.names, w).into_iter().enumerate() {
+                    if x.is_finite() {
+                        y[j] += x;
+                        count[j] += 1;
+                    }
+                }
+                v += w.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
+            }
+            for (yj, &c) in y.iter_mut().zip(&count) {
+                *yj = if c > 0 { *yj / c as f64 } else { f64::NAN };
+            }
+            let k = windows.len() as f64;
+            let vq = v / k / k;
+            if !vq.is_finite() {
+                return Err(MatchError::Library(
+                    "the record's features lack the order-line noise floor".into(),
+                ));
+            }
+            return self.estimate_orders(om, &y, vq, op);
+        }
+        let m = self.used.len();
+        let (mut sum, mut count) = (vec![0.0; m], vec![0usize; m]);
+        for w in windows {
+            for (k, z) in self.standardise(w).into_iter().enumerate() {
+                if z.is_finite() {
+                    sum[k] += z;
+                    count[k] += 1;
+                }
+            }
+        }
+        let q: Vec<f64> = sum
+            .iter()
+            .zip(&count)
+            .map(|(&s, &c)| if c > 0 { s / c as f64 } else { f64::NAN })
+            .collect();
+        self.estimate_standardised(&q, windows.len(), op)
+    }
+
+    /// Match a standardised query, the mean of `windows` windows.
+    fn estimate_standardised(
+        &self,
+        q: &[f64],
+        windows: usize,
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
         if op.quantity != self.quantity {
             return Err(MatchError::Quantity {
                 got: op.quantity,
@@ -760,7 +869,7 @@ impl Matcher {
         let bs = bracket(&self.speeds, op.speed_rad_s, "speed (rad/s)")?;
         let be = bracket(&self.excitations, op.excitation_hz, "excitation (Hz)")?;
         let bf = bracket(&self.forces, op.force_n, "force (N)")?;
-        let q = self.standardise(features);
+        let noise_scale = 1.0 / windows.max(1) as f64;
         let m = self.used.len();
         // (class, representative entry, D²)
         let mut cands: Vec<(usize, usize, f64)> = Vec::new();
@@ -785,7 +894,7 @@ impl Matcher {
                     }
                 }
             }
-            cands.push((c, rep, self.d2(&q, &zi)));
+            cands.push((c, rep, self.d2(q, &zi)));
             at_op.push((c, zi));
         }
         // Classes the library cannot tell from the healthy entry at this operating point
@@ -819,11 +928,12 @@ impl Matcher {
             .map(|(b, a)| 4.0 * b[0].1 * b[1].1 * self.interpolation_d2[*a])
             .sum();
         let s2 = interp
-            + if healthy_like[best.0] {
-                s2
-            } else {
-                self.replicate_d2_defect
-            };
+            + noise_scale
+                * if healthy_like[best.0] {
+                    s2
+                } else {
+                    self.replicate_d2_defect
+                };
         let band: Vec<(usize, f64)> = cands
             .iter()
             .take_while(|c| c.2 <= best.2 + self.config.band * s2)
@@ -930,6 +1040,7 @@ impl Matcher {
             best_distance,
             band_size: band.len(),
             nearest,
+            statistic: None,
         })
     }
 
@@ -943,6 +1054,32 @@ impl Matcher {
         record: &Record,
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
+        let v = self.window_features(record, op)?;
+        self.estimate_features(&v, op)
+    }
+
+    /// Extract the features of several library-sized windows of one record and match
+    /// their mean at `op` ([`Matcher::estimate_features_mean`]).
+    ///
+    /// # Errors
+    /// As [`Matcher::estimate_record_at`].
+    pub fn estimate_records_at(
+        &mut self,
+        windows: &[Record],
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        let mut features = Vec::with_capacity(windows.len());
+        for w in windows {
+            features.push(self.window_features(w, op)?);
+        }
+        self.estimate_features_mean(&features, op)
+    }
+
+    fn window_features(
+        &mut self,
+        record: &Record,
+        op: &OperatingPoint,
+    ) -> Result<FeatureVector, MatchError> {
         if record.len() != self.window_samples
             || (record.meta.sample_rate_hz - self.sample_rate_hz).abs() > 1e-9 * self.sample_rate_hz
         {
@@ -956,8 +1093,12 @@ impl Matcher {
         // Fault frequencies follow the shaft speed of the operating point.
         let mut r = record.clone();
         r.meta.shaft_speed_hz = Some(op.speed_rad_s / (2.0 * std::f64::consts::PI));
-        let v = self.extractor.inner.extract(&r)?;
-        self.estimate_features(&v, op)
+        // The excitation's lines are removed before the order lines are measured.
+        r.meta.excitation = Some(crate::record::Excitation {
+            frequency_hz: op.excitation_hz,
+            force_n: op.force_n,
+        });
+        Ok(self.extractor.inner.extract(&r)?)
     }
 
     /// Match one window at the operating point of [`Matcher::at`], or else of the
@@ -1018,6 +1159,455 @@ impl WindowEstimator for Matcher {
                 library_rate: self.sample_rate_hz,
             })
         }
+    }
+}
+
+/// Components of the order-line model: `|X_1|`, then `Re Y_k`, `Im Y_k` for `k ≥ 2`
+/// ([`crate::features::orders`]).
+#[derive(Debug, Clone)]
+struct OrderModel {
+    /// Feature names of the components.
+    names: Vec<String>,
+    /// Order of each component.
+    order: Vec<u32>,
+    /// Per entry: the components (library units).
+    y: Vec<Vec<f64>>,
+    /// Per entry: the noise variance `σ_c²` of one component.
+    v: Vec<f64>,
+    /// Per axis (speed, excitation, length, log-depth) and component: the
+    /// leave-one-node-out residual's mean square relative to the component's mean square
+    /// over the defect entries.
+    loo: [Vec<f64>; 4],
+}
+
+/// Axis of an interpolation-error estimate.
+#[derive(Debug, Clone, Copy)]
+enum Axis {
+    Speed = 0,
+    Excitation = 1,
+    Length = 2,
+    Depth = 3,
+}
+
+/// The order-line components of a feature vector (`NaN` where absent).
+fn order_components(names: &[String], v: &FeatureVector) -> Vec<f64> {
+    names
+        .iter()
+        .map(|n| v.get(n).unwrap_or(f64::NAN))
+        .collect()
+}
+
+impl OrderModel {
+    /// The model of `library`, if it holds the order features.
+    fn new(library: &SignatureLibrary) -> Option<Self> {
+        let schema = library.schema();
+        let idx = |n: &str| schema.names.iter().position(|x| x == n);
+        let noise = idx("ord_bpfo_noise")?;
+        let mut names = vec!["ord_bpfo_k1_amp".to_string()];
+        let mut order = vec![1];
+        idx(&names[0])?;
+        for k in 2..=20u32 {
+            let (re, im) = (format!("ord_bpfo_k{k}_re"), format!("ord_bpfo_k{k}_im"));
+            if idx(&re).is_none() || idx(&im).is_none() {
+                break;
+            }
+            names.push(re);
+            names.push(im);
+            order.extend([k, k]);
+        }
+        let cols: Vec<usize> = names.iter().filter_map(|n| idx(n)).collect();
+        let y = library
+            .entries()
+            .iter()
+            .map(|e| cols.iter().map(|&c| e.features.values()[c]).collect())
+            .collect();
+        let v = library
+            .entries()
+            .iter()
+            .map(|e| e.features.values()[noise].powi(2))
+            .collect();
+        Some(OrderModel {
+            names,
+            order,
+            y,
+            v,
+            loo: [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
+        })
+    }
+
+    fn len(&self) -> usize {
+        self.names.len()
+    }
+}
+
+/// One point of the (shape, length, depth) search.
+#[derive(Debug, Clone, Copy)]
+struct SearchPoint {
+    shape: DefectShape,
+    length_mm: f64,
+    depth_mm: f64,
+    d2: f64,
+}
+
+impl Matcher {
+    /// Leave-one-node-out relative residuals of the order components on every axis.
+    fn order_loo(&self, om: &OrderModel) -> [Vec<f64>; 4] {
+        let n = om.len();
+        let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let acc = |axis: Axis, a: usize, b: usize, mid: usize, t: f64, sums: &mut [Vec<f64>; 8]| {
+            for j in 0..n {
+                let p = (1.0 - t) * om.y[a][j] + t * om.y[b][j];
+                let r = om.y[mid][j] - p;
+                if r.is_finite() {
+                    sums[2 * axis as usize][j] += r * r;
+                    sums[2 * axis as usize + 1][j] += om.y[mid][j] * om.y[mid][j];
+                }
+            }
+        };
+        let mut sums: [Vec<f64>; 8] = std::array::from_fn(|_| vec![0.0; n]);
+        let grid = self.class_grid();
+        for (&(c, s, e, f), &i) in &self.at {
+            if self.classes[c].shape == DefectShape::None {
+                continue;
+            }
+            // Speed and excitation.
+            for (axis, k, nodes) in [
+                (Axis::Speed, s, &self.speeds),
+                (Axis::Excitation, e, &self.excitations),
+            ] {
+                if k == 0 || k + 1 >= nodes.len() {
+                    continue;
+                }
+                let key = |k2: usize| match axis {
+                    Axis::Speed => (c, k2, e, f),
+                    _ => (c, s, k2, f),
+                };
+                if let (Some(&a), Some(&b)) = (self.at.get(&key(k - 1)), self.at.get(&key(k + 1)))
+                {
+                    let t = (nodes[k] - nodes[k - 1]) / (nodes[k + 1] - nodes[k - 1]);
+                    acc(axis, a, b, i, t, &mut sums);
+                }
+            }
+            // Length and depth, at this operating node.
+            let cl = self.classes[c];
+            let (Some(li), Some(di)) = (find(&self.lengths, cl.length_mm), find(&self.depths, cl.depth_mm)) else {
+                continue;
+            };
+            let entry = |l: usize, d: usize| {
+                grid.get(&(cl.shape, d, l))
+                    .and_then(|&c2| self.at.get(&(c2, s, e, f)))
+                    .copied()
+            };
+            if li > 0 && li + 1 < self.lengths.len() {
+                if let (Some(a), Some(b)) = (entry(li - 1, di), entry(li + 1, di)) {
+                    let l = &self.lengths;
+                    acc(Axis::Length, a, b, i, (l[li] - l[li - 1]) / (l[li + 1] - l[li - 1]), &mut sums);
+                }
+            }
+            if di > 0 && di + 1 < self.depths.len() {
+                if let (Some(a), Some(b)) = (entry(li, di - 1), entry(li, di + 1)) {
+                    let d = &self.depths;
+                    let t = (d[di] / d[di - 1]).ln() / (d[di + 1] / d[di - 1]).ln();
+                    acc(Axis::Depth, a, b, i, t, &mut sums);
+                }
+            }
+        }
+        for (axis, o) in out.iter_mut().enumerate() {
+            for j in 0..n {
+                let den = sums[2 * axis + 1][j];
+                o[j] = if den > 0.0 { sums[2 * axis][j] / den } else { 0.0 };
+            }
+        }
+        out
+    }
+
+    /// (shape, depth node, length node) → class.
+    fn class_grid(&self) -> BTreeMap<(DefectShape, usize, usize), usize> {
+        let mut g = BTreeMap::new();
+        for (c, cl) in self.classes.iter().enumerate() {
+            if cl.shape == DefectShape::None {
+                continue;
+            }
+            if let (Some(d), Some(l)) = (find(&self.depths, cl.depth_mm), find(&self.lengths, cl.length_mm)) {
+                g.insert((cl.shape, d, l), c);
+            }
+        }
+        g
+    }
+
+    /// The order-line match (module documentation, "Order-line likelihood").
+    #[allow(clippy::too_many_lines)]
+    fn estimate_orders(
+        &self,
+        om: &OrderModel,
+        yq: &[f64],
+        vq: f64,
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        let bs = bracket(&self.speeds, op.speed_rad_s, "speed (rad/s)")?;
+        let be = bracket(&self.excitations, op.excitation_hz, "excitation (Hz)")?;
+        let bf = bracket(&self.forces, op.force_n, "force (N)")?;
+        let n = om.len();
+        // Components the excitation's lines took: an order within two bins of one of the
+        // first three harmonics of the excitation is not measured (features::orders).
+        let bpfo = self
+            .extractor
+            .config
+            .bearing
+            .as_ref()
+            .map(|g| g.fault_frequencies(op.speed_rad_s / (2.0 * std::f64::consts::PI)).bpfo_hz)
+            .ok_or_else(|| MatchError::Library("the library's features name no bearing".into()))?;
+        let df = self.sample_rate_hz / self.window_samples as f64;
+        let mask: Vec<bool> = (0..n)
+            .map(|j| {
+                let f = f64::from(om.order[j]) * bpfo;
+                yq[j].is_finite()
+                    && (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df)
+            })
+            .collect();
+        let nu = mask.iter().filter(|&&m| m).count();
+        if nu == 0 {
+            return Err(MatchError::Library(
+                "no order line of the record can be compared (all beyond Nyquist or under the excitation's lines)".into(),
+            ));
+        }
+        // Relative interpolation variance of the operating point.
+        let op_rel: Vec<f64> = (0..n)
+            .map(|j| {
+                [(&bs, Axis::Speed), (&be, Axis::Excitation)]
+                    .iter()
+                    .filter(|(b, _)| b.len() == 2)
+                    .map(|(b, a)| 4.0 * (b[0].1 * b[1].1).powi(2) * om.loo[*a as usize][j])
+                    .sum()
+            })
+            .collect();
+        // Every class at the operating point.
+        let mut yc: Vec<Option<(Vec<f64>, f64, usize)>> = Vec::with_capacity(self.classes.len());
+        'class: for c in 0..self.classes.len() {
+            let (mut y, mut v, mut rep, mut best_w) = (vec![0.0; n], 0.0, 0usize, -1.0);
+            for &(s, ws) in &bs {
+                for &(e, we) in &be {
+                    for &(f, wf) in &bf {
+                        let w = ws * we * wf;
+                        let Some(&i) = self.at.get(&(c, s, e, f)) else {
+                            yc.push(None);
+                            continue 'class;
+                        };
+                        if w > best_w {
+                            best_w = w;
+                            rep = i;
+                        }
+                        for (acc, x) in y.iter_mut().zip(&om.y[i]) {
+                            *acc += w * x;
+                        }
+                        v += w * om.v[i];
+                    }
+                }
+            }
+            yc.push(Some((y, v, rep)));
+        }
+        let d2 = |y: &[f64], v: f64, rel_extra: &dyn Fn(usize) -> f64| -> f64 {
+            let mut s = 0.0;
+            for j in 0..n {
+                if !mask[j] {
+                    continue;
+                }
+                let d = yq[j] - y[j];
+                if !d.is_finite() {
+                    continue;
+                }
+                let var = vq + v + (op_rel[j] + rel_extra(j)) * y[j] * y[j];
+                s += d * d / var.max(f64::MIN_POSITIVE);
+            }
+            s
+        };
+        let healthy = self
+            .classes
+            .iter()
+            .position(|c| c.shape == DefectShape::None)
+            .and_then(|c| yc[c].as_ref().map(|h| (c, h)));
+        let d2_healthy = healthy.map_or(f64::INFINITY, |(_, (y, v, _))| d2(y, *v, &|_| 0.0));
+
+        // The (shape, length, depth) search over the bilinear interpolation of the nodes.
+        let grid = self.class_grid();
+        let (nl, nd) = (self.lengths.len(), self.depths.len());
+        const LENGTH_STEPS: usize = 10;
+        const DEPTH_STEPS: usize = 4;
+        let mut shapes: Vec<DefectShape> = self
+            .classes
+            .iter()
+            .map(|c| c.shape)
+            .filter(|s| *s != DefectShape::None)
+            .collect();
+        shapes.sort_by_key(|s| *s as u8);
+        shapes.dedup();
+        let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
+        let mut points: Vec<SearchPoint> = Vec::new();
+        let mut y = vec![0.0; n];
+        for &shape in &shapes {
+            for a in 0..steps(nl, LENGTH_STEPS) {
+                let (li, t) = if nl > 1 {
+                    ((a / LENGTH_STEPS).min(nl - 2), (a as f64 / LENGTH_STEPS as f64) - (a / LENGTH_STEPS).min(nl - 2) as f64)
+                } else {
+                    (0, 0.0)
+                };
+                for b in 0..steps(nd, DEPTH_STEPS) {
+                    let (di, u) = if nd > 1 {
+                        ((b / DEPTH_STEPS).min(nd - 2), (b as f64 / DEPTH_STEPS as f64) - (b / DEPTH_STEPS).min(nd - 2) as f64)
+                    } else {
+                        (0, 0.0)
+                    };
+                    let corner = |dl: usize, dd: usize| -> Option<&(Vec<f64>, f64, usize)> {
+                        let l = (li + dl).min(nl - 1);
+                        let d = (di + dd).min(nd - 1);
+                        grid.get(&(shape, d, l)).and_then(|&c| yc[c].as_ref())
+                    };
+                    let (Some(c00), Some(c10), Some(c01), Some(c11)) =
+                        (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
+                    else {
+                        continue;
+                    };
+                    let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
+                    for j in 0..n {
+                        y[j] = w[0] * c00.0[j] + w[1] * c10.0[j] + w[2] * c01.0[j] + w[3] * c11.0[j];
+                    }
+                    let v = w[0] * c00.1 + w[1] * c10.1 + w[2] * c01.1 + w[3] * c11.1;
+                    let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
+                    let dd = d2(&y, v, &|j| {
+                        gl * om.loo[Axis::Length as usize][j] + gd * om.loo[Axis::Depth as usize][j]
+                    });
+                    let length_mm = if nl > 1 {
+                        self.lengths[li] + t * (self.lengths[li + 1] - self.lengths[li])
+                    } else {
+                        self.lengths[0]
+                    };
+                    let depth_mm = if nd > 1 {
+                        (self.depths[di].ln() + u * (self.depths[di + 1] / self.depths[di]).ln()).exp()
+                    } else {
+                        self.depths[0]
+                    };
+                    points.push(SearchPoint {
+                        shape,
+                        length_mm,
+                        depth_mm,
+                        d2: dd,
+                    });
+                }
+            }
+        }
+        let best = points
+            .iter()
+            .copied()
+            .min_by(|a, b| a.d2.total_cmp(&b.d2));
+        let threshold = chi2_isf(nu as f64, self.config.false_alarm);
+        let defect = d2_healthy > threshold && best.is_some();
+        let d2_min = best.map_or(d2_healthy, |b| b.d2.min(d2_healthy));
+        // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
+        let weight = |d: f64| (-(d - d2_min) / 2.0).exp();
+        let shape_best = |s: DefectShape| {
+            points
+                .iter()
+                .filter(|p| p.shape == s)
+                .map(|p| p.d2)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let w_healthy = weight(d2_healthy);
+        let w_shapes: f64 = shapes.iter().map(|&s| weight(shape_best(s))).sum();
+        let total = w_healthy + w_shapes;
+        let healthy_share = if total > 0.0 { w_healthy / total } else { 1.0 };
+        let delta = self.config.interval_chi2;
+        let (length_mm, depth_mm, shape, shape_share, band_size, d2_fit, dof_fit) = match best {
+            Some(b) if defect => {
+                let band: Vec<&SearchPoint> = points.iter().filter(|p| p.d2 <= b.d2 + delta).collect();
+                let (l_lo, l_hi) = band.iter().fold((f64::INFINITY, 0.0f64), |(a, c), p| {
+                    (a.min(p.length_mm), c.max(p.length_mm))
+                });
+                let (d_lo, d_hi) = band.iter().fold((f64::INFINITY, 0.0f64), |(a, c), p| {
+                    (a.min(p.depth_mm), c.max(p.depth_mm))
+                });
+                let deepest = *self.depths.last().unwrap_or(&d_hi);
+                let saturated = d_hi >= deepest * (1.0 - 1e-9);
+                let share = weight(shape_best(b.shape)) / w_shapes.max(f64::MIN_POSITIVE);
+                (
+                    Interval {
+                        estimate: b.length_mm,
+                        low: l_lo,
+                        high: l_hi,
+                    },
+                    DepthInterval {
+                        estimate: b.depth_mm,
+                        low: d_lo,
+                        high: d_hi,
+                        saturated,
+                    },
+                    b.shape.name(),
+                    share,
+                    band.len(),
+                    b.d2,
+                    // Length, depth and shape fitted.
+                    nu.saturating_sub(2).max(1),
+                )
+            }
+            _ => (
+                Interval {
+                    estimate: 0.0,
+                    low: 0.0,
+                    high: 0.0,
+                },
+                DepthInterval {
+                    estimate: 0.0,
+                    low: 0.0,
+                    high: 0.0,
+                    saturated: false,
+                },
+                "none",
+                healthy_share,
+                1,
+                d2_healthy,
+                nu,
+            ),
+        };
+        let p_fit = chi2_sf(dof_fit as f64, d2_fit);
+        // Evidence: the nodes nearest in D².
+        let mut node_d2: Vec<(usize, usize, f64)> = yc
+            .iter()
+            .enumerate()
+            .filter_map(|(c, x)| x.as_ref().map(|(y, v, rep)| (c, *rep, d2(y, *v, &|_| 0.0))))
+            .collect();
+        node_d2.sort_by(|a, b| a.2.total_cmp(&b.2));
+        let nearest = node_d2
+            .iter()
+            .take(self.config.nearest)
+            .map(|&(c, rep, d)| {
+                let k = self.classes[c];
+                Neighbour {
+                    index: rep,
+                    distance: d.sqrt(),
+                    shape: k.shape.name(),
+                    length_mm: k.length_mm,
+                    depth_mm: k.depth_mm,
+                }
+            })
+            .collect();
+        Ok(Estimate {
+            defect,
+            shape,
+            shape_share,
+            healthy_share,
+            length_mm,
+            depth_mm,
+            match_quality: p_fit,
+            no_match: p_fit < self.config.no_match_p,
+            best_distance: d2_fit.sqrt(),
+            band_size,
+            nearest,
+            statistic: Some(OrderStatistic {
+                chi2_healthy: d2_healthy,
+                chi2_best: d2_fit,
+                dof: nu,
+                threshold,
+            }),
+        })
     }
 }
 

@@ -5,6 +5,7 @@
 //! samples in bounded memory; [`plot`] draws the evidence.
 
 pub mod bearing;
+pub mod eval;
 pub mod matcher;
 pub mod plot;
 pub mod stream;

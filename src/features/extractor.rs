@@ -8,7 +8,10 @@
 //! 4. the squared-envelope spectrum (SES) of that band ([`crate::signal::EnvelopePlan`]);
 //! 5. for a known bearing and shaft speed, [`LineMetric`]s of the first `H` harmonics of
 //!    BPFO, BPFI, BSF, 2×BSF and FTF within the slip tolerance, with shaft sidebands for
-//!    BPFI.
+//!    BPFI;
+//! 6. optionally, the raw spectrum's lines at the first `K` orders of BPFO
+//!    ([`super::orders`]): amplitude, and in-phase and quadrature components referred to
+//!    the fundamental's phase.
 //!
 //! Assumptions, stated: the window is uniformly sampled, finite, and at least
 //! [`MIN_SPECTRAL_LEN`] samples; the shaft speed is constant over the window (within the
@@ -21,6 +24,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::bands::{line_metric, LineMetric};
+use super::orders::{OrderLine, OrderPlan};
 use super::series::{FaultSeries, HarmonicMetric, SeriesMetrics};
 use super::time::TimeFeatures;
 use super::vector::{FeatureSchema, FeatureVector};
@@ -77,6 +81,9 @@ pub struct FeatureConfig {
     pub prewhiten: bool,
     /// Squared envelope (default) or envelope magnitude.
     pub envelope: EnvelopeKind,
+    /// Orders of BPFO measured in the raw spectrum ([`super::orders`]), 0 to 20; needs a
+    /// bearing. Default 0 (none).
+    pub orders: u32,
 }
 
 impl Default for FeatureConfig {
@@ -90,6 +97,7 @@ impl Default for FeatureConfig {
             kurtogram_max_level: 6,
             prewhiten: false,
             envelope: EnvelopeKind::Squared,
+            orders: 0,
         }
     }
 }
@@ -105,6 +113,9 @@ impl FeatureConfig {
         };
         if !(1..=10).contains(&self.harmonics) {
             return bad("harmonics", f64::from(self.harmonics), "1 to 10");
+        }
+        if self.orders > 20 {
+            return bad("orders", f64::from(self.orders), "0 to 20");
         }
         if !(0.0..=0.1).contains(&self.slip_tolerance) {
             return bad("slip_tolerance", self.slip_tolerance, "0 to 0.1");
@@ -164,6 +175,11 @@ pub struct Analysis {
     pub envelope_spectrum: Vec<f64>,
     /// Metrics of each fault series (empty without a bearing).
     pub series: Vec<SeriesMetrics>,
+    /// Raw-spectrum lines at the orders of BPFO (empty unless configured).
+    pub orders: Vec<OrderLine>,
+    /// Noise standard deviation of one component of those lines (`NaN` unless
+    /// configured).
+    pub order_noise: f64,
 }
 
 /// All features of windows of one length and rate; built once per stream.
@@ -180,6 +196,8 @@ pub struct FeatureExtractor {
     prewhiten: Option<PrewhitenPlan>,
     kurtogram: Option<KurtogramPlan>,
     envelope: EnvelopePlan,
+    orders: Option<OrderPlan>,
+    order_scratch: Vec<f64>,
     scratch: Vec<f64>,
     analysis: Analysis,
 }
@@ -253,8 +271,17 @@ impl FeatureExtractor {
             envelope_resolution_hz: envelope.resolution_hz(),
             envelope_spectrum: vec![0.0; len / 2 + 1],
             series,
+            orders: Vec::with_capacity(config.orders as usize),
+            order_noise: f64::NAN,
+        };
+        let orders = if config.bearing.is_some() && config.orders > 0 {
+            Some(OrderPlan::new(len, sample_rate_hz)?)
+        } else {
+            None
         };
         Ok(FeatureExtractor {
+            orders,
+            order_scratch: Vec::new(),
             n: len,
             sample_rate_hz,
             schema,
@@ -315,7 +342,11 @@ impl FeatureExtractor {
                 got: rate,
             });
         }
-        self.analyse_samples(&record.samples, record.meta.shaft_speed_hz)
+        self.analyse_samples_excited(
+            &record.samples,
+            record.meta.shaft_speed_hz,
+            record.meta.excitation.as_ref().map(|e| e.frequency_hz),
+        )
     }
 
     /// Analyse one window of samples; `shaft_speed_hz` is used unless the config sets one.
@@ -329,6 +360,21 @@ impl FeatureExtractor {
         &mut self,
         x: &[f64],
         shaft_speed_hz: Option<f64>,
+    ) -> Result<&Analysis, FeatureError> {
+        self.analyse_samples_excited(x, shaft_speed_hz, None)
+    }
+
+    /// As [`FeatureExtractor::analyse_samples`], with the frequency of a known harmonic
+    /// excitation, whose first three harmonics are removed before the order lines are
+    /// measured ([`super::orders`]).
+    ///
+    /// # Errors
+    /// As [`FeatureExtractor::analyse_samples`].
+    pub fn analyse_samples_excited(
+        &mut self,
+        x: &[f64],
+        shaft_speed_hz: Option<f64>,
+        excitation_hz: Option<f64>,
     ) -> Result<&Analysis, FeatureError> {
         if x.len() != self.n {
             return Err(FeatureError::PlanMismatch {
@@ -357,6 +403,29 @@ impl FeatureExtractor {
         a.shaft_speed_hz = speed;
         a.fault_frequencies = faults;
 
+        // The order lines are of the raw window: whitening would flatten the pulse's
+        // spectrum they measure.
+        match (&mut self.orders, faults) {
+            (Some(p), Some(f)) => {
+                let interferers: Vec<f64> = excitation_hz
+                    .map(|e| (1..=3).map(|m| f64::from(m) * e).collect())
+                    .unwrap_or_default();
+                p.lines_without(
+                    x,
+                    self.sample_rate_hz,
+                    f.bpfo_hz,
+                    self.config.orders,
+                    &interferers,
+                    &mut self.order_scratch,
+                    &mut a.orders,
+                );
+                a.order_noise = p.component_noise(x)?;
+            }
+            _ => {
+                a.orders.clear();
+                a.order_noise = f64::NAN;
+            }
+        }
         let signal: &[f64] = match &mut self.prewhiten {
             Some(p) => p.process(x)?,
             None => x,
@@ -454,6 +523,17 @@ impl FeatureExtractor {
                     }
                 }
             }
+            if self.config.orders > 0 {
+                push(a.order_noise);
+            }
+            for k in 0..self.config.orders as usize {
+                let l = a.orders.get(k);
+                push(l.map_or(f64::NAN, |l| l.amplitude));
+                if k > 0 {
+                    push(l.map_or(f64::NAN, |l| l.in_phase));
+                    push(l.map_or(f64::NAN, |l| l.quadrature));
+                }
+            }
         }
     }
 
@@ -527,6 +607,16 @@ fn build_schema(config: &FeatureConfig, units: &Units) -> FeatureSchema {
                 if s.has_shaft_sidebands() {
                     add(format!("{p}_sb_db"), "dB");
                 }
+            }
+        }
+        if config.orders > 0 {
+            add("ord_bpfo_noise".into(), &unit);
+        }
+        for k in 1..=config.orders {
+            add(format!("ord_bpfo_k{k}_amp"), &unit);
+            if k > 1 {
+                add(format!("ord_bpfo_k{k}_re"), &unit);
+                add(format!("ord_bpfo_k{k}_im"), &unit);
             }
         }
     }

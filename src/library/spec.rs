@@ -188,7 +188,7 @@ fn round_sig(x: f64) -> f64 {
 }
 
 /// A defect shape of the grid, `none` included.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DefectShape {
     /// No defect: the healthy bearing.
@@ -296,6 +296,8 @@ pub struct FeatureSpec {
     pub prewhiten: bool,
     /// Squared envelope (default) or magnitude.
     pub envelope: EnvelopeKind,
+    /// Orders of BPFO measured in the raw spectrum, 0 to 20. Default 0.
+    pub orders: u32,
     /// Features kept: exact names, or prefixes ending in `*`. Default `["*"]`: all.
     pub keep: Vec<String>,
 }
@@ -310,6 +312,7 @@ impl Default for FeatureSpec {
             kurtogram_max_level: c.kurtogram_max_level,
             prewhiten: c.prewhiten,
             envelope: c.envelope,
+            orders: c.orders,
             keep: vec!["*".into()],
         }
     }
@@ -590,6 +593,12 @@ impl Grid {
                 format!("{}: expected 1 to 10", f.harmonics),
             ));
         }
+        if f.orders > 20 {
+            return Err(LibraryError::grid(
+                "features.orders",
+                format!("{}: expected 0 to 20", f.orders),
+            ));
+        }
         if f.keep.is_empty() {
             return Err(LibraryError::grid(
                 "features.keep",
@@ -817,6 +826,7 @@ impl Grid {
             kurtogram_max_level: f.kurtogram_max_level,
             prewhiten: f.prewhiten,
             envelope: f.envelope,
+            orders: f.orders,
         }
     }
 

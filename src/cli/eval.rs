@@ -1,0 +1,127 @@
+//! `feeddiag eval --library LIB --cases N --seed S`: the matcher scored on simulated
+//! cases off the grid nodes ([`crate::diagnose::eval`]).
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+
+use super::common::print_json;
+use crate::diagnose::eval::{EvalReport, EvalSpec, Evaluation, OperatingDraw};
+use crate::library::SignatureLibrary;
+
+/// Score the library matcher on random simulated cases.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The signature library.
+    #[arg(long, value_name = "LIB")]
+    pub library: PathBuf,
+    /// Defect cases (random shape, length and depth off the grid nodes).
+    #[arg(long, default_value_t = 200)]
+    pub cases: usize,
+    /// Healthy cases [default: as many as --cases].
+    #[arg(long)]
+    pub healthy: Option<usize>,
+    /// Seed of the draws and of the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Measurement noise: signal-to-noise ratio, dB.
+    #[arg(long = "snr", value_name = "DB", default_value_t = 20.0)]
+    pub snr_db: f64,
+    /// Operating points: random (between the grid's nodes) or nodes.
+    #[arg(long, default_value = "random", value_parser = ["random", "nodes"])]
+    pub operating: String,
+    /// Library windows per case (their features are averaged).
+    #[arg(long, default_value_t = 1)]
+    pub windows: usize,
+    /// Defects with a drop H(B, L) at least this deep, mm, count towards detection_rate.
+    #[arg(long = "min-drop", value_name = "MM", default_value_t = 0.005)]
+    pub min_drop_mm: f64,
+    /// Draw the estimated against the true lengths (SVG).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Worker threads [default: all cores]; the result does not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print the whole report, every case included, as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run `feeddiag eval`.
+pub fn run(a: &Args) -> Result<()> {
+    if a.threads == Some(0) {
+        bail!("--threads 0: expected at least 1");
+    }
+    if !(a.min_drop_mm.is_finite() && a.min_drop_mm >= 0.0) {
+        bail!("--min-drop {}: expected a depth >= 0 mm", a.min_drop_mm);
+    }
+    let library = SignatureLibrary::load(&a.library)
+        .with_context(|| format!("library '{}'", a.library.display()))?;
+    let spec = EvalSpec {
+        cases: a.cases,
+        healthy: a.healthy.unwrap_or(a.cases),
+        seed: a.seed,
+        snr_db: a.snr_db,
+        operating: if a.operating == "nodes" {
+            OperatingDraw::Nodes
+        } else {
+            OperatingDraw::Random
+        },
+        windows: a.windows,
+        min_drop_mm: a.min_drop_mm,
+    };
+    let eval = Evaluation::new(&library, spec)
+        .with_context(|| format!("library '{}'", a.library.display()))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("thread pool")?;
+    let report = pool.install(|| eval.run())?;
+    if let Some(p) = &a.plot {
+        crate::diagnose::plot::eval_plot(p, &report)
+            .with_context(|| format!("--plot '{}'", p.display()))?;
+    }
+    if a.json {
+        print_json(&report)
+    } else {
+        print_summary(&report);
+        Ok(())
+    }
+}
+
+fn print_summary(r: &EvalReport) {
+    let s = &r.spec;
+    println!(
+        "{} defect + {} healthy cases, SNR {} dB, {} window(s), operating points {:?}, seed {}",
+        s.cases, s.healthy, s.snr_db, s.windows, s.operating, s.seed
+    );
+    println!(
+        "detection rate      {:.3} (drop >= {} mm, {} cases); all defects {:.3}",
+        r.detection_rate, s.min_drop_mm, r.detection_cases, r.detection_rate_all
+    );
+    println!(
+        "false-alarm rate    {:.4} (95 % upper bound {:.4})",
+        r.false_alarm_rate, r.false_alarm_upper95
+    );
+    println!(
+        "length error, mm    median {:.3}, p90 {:.3}, max {:.3} (n {}); coverage {:.3}",
+        r.length_error_mm.median,
+        r.length_error_mm.p90,
+        r.length_error_mm.max,
+        r.length_error_mm.n,
+        r.length_coverage
+    );
+    println!(
+        "depth error, mm     median {:.4}, p90 {:.4} (n {}, below saturation); coverage {:.3}; saturation flag right {:.3}",
+        r.depth_error_mm.median,
+        r.depth_error_mm.p90,
+        r.depth_error_mm.n,
+        r.depth_coverage,
+        r.depth_saturation_accuracy
+    );
+    println!(
+        "shape accuracy      {:.3} (below saturation {:.3}); confusion {:?} over {:?}",
+        r.shape_accuracy, r.shape_accuracy_unsaturated, r.shape_confusion, r.shapes
+    );
+    println!("no good match       {:.3}", r.no_match_rate);
+}

@@ -1,0 +1,521 @@
+//! Evaluation of the library matcher on simulated cases it was not built from: random
+//! defects off the grid nodes and healthy cases, simulated by the library's own model and
+//! settings, with measurement noise at a stated SNR, diagnosed, and scored.
+//!
+//! # Cases
+//! Case `i` draws from its own seed, `point_seed(seed, i)`, so a case does not depend on
+//! the others, on the thread count or on the number of cases:
+//! - healthy cases are `i < healthy`, defects the rest;
+//! - shape uniform among the library's defect shapes; length uniform and depth
+//!   log-uniform over the library's ranges (continuous draws: off the nodes);
+//! - operating point: uniform over the library's speed and excitation ranges
+//!   ([`OperatingDraw::Random`], interpolated by the matcher) or a random grid node
+//!   ([`OperatingDraw::Nodes`]); the force is a random node;
+//! - the record: the library's settle time, then `windows` library windows, with white
+//!   Gaussian noise at `snr_db` (of the record's variance, [`crate::noise::add_noise`]).
+//!
+//! # Scores
+//! - `detection_rate`: defect cases whose drop H(B, L) (Eq 8) is at least
+//!   [`EvalSpec::min_drop_mm`] called defective; `detection_rate_all` over every defect;
+//! - `false_alarm_rate`: healthy cases called defective, with a 95 % Wilson upper bound;
+//! - `length_error_mm`, `depth_error_mm`: |estimate − truth| over the detected defects
+//!   (depth: only those shallower than the saturation depth, where the depth is
+//!   identifiable; deeper ones score `depth_saturation_accuracy`);
+//! - coverage: the share of detected defects whose truth lies in the reported interval;
+//! - `shape_accuracy` over the detected defects, and its confusion matrix.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::matcher::{Estimate, MatchError, Matcher, OperatingPoint, SATURATION_DEPTH_MM};
+use crate::defect::Profile;
+use crate::library::spec::point_seed;
+use crate::library::{DefectNode, DefectShape, Grid, LibraryError, SignatureLibrary};
+use crate::noise::Gaussian;
+use crate::simulate::simulate;
+
+/// Where the cases run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OperatingDraw {
+    /// Uniform over the grid's speed and excitation ranges (between the nodes).
+    Random,
+    /// A random grid node.
+    Nodes,
+}
+
+/// What to evaluate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalSpec {
+    /// Defect cases.
+    pub cases: usize,
+    /// Healthy cases.
+    pub healthy: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// Measurement noise, dB.
+    pub snr_db: f64,
+    /// Operating points.
+    pub operating: OperatingDraw,
+    /// Library windows per record (their features are averaged before matching).
+    pub windows: usize,
+    /// Defects at least this deep in drop H(B, L), mm, count towards `detection_rate`.
+    pub min_drop_mm: f64,
+}
+
+impl Default for EvalSpec {
+    fn default() -> Self {
+        EvalSpec {
+            cases: 200,
+            healthy: 200,
+            seed: 1,
+            snr_db: 20.0,
+            operating: OperatingDraw::Random,
+            windows: 1,
+            min_drop_mm: 0.005,
+        }
+    }
+}
+
+/// One drawn case.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Case {
+    /// Index.
+    pub index: usize,
+    /// The defect (shape `none` when healthy).
+    pub shape: DefectShape,
+    /// Depth H_d, mm.
+    pub depth_mm: f64,
+    /// Length L, mm.
+    pub length_mm: f64,
+    /// Width B, mm.
+    pub width_mm: f64,
+    /// Drop H(B, L) (Eq 8), mm; 0 when healthy.
+    pub drop_mm: f64,
+    /// Motor speed, rad/s.
+    pub speed_rad_s: f64,
+    /// Excitation frequency, Hz.
+    pub excitation_hz: f64,
+    /// Excitation amplitude, N.
+    pub force_n: f64,
+    /// Seed of the measurement noise.
+    pub noise_seed: u64,
+}
+
+/// A case and its diagnosis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CaseResult {
+    /// The case.
+    pub case: Case,
+    /// Called defective.
+    pub defect: bool,
+    /// Estimated shape.
+    pub shape: &'static str,
+    /// Length estimate and interval, mm.
+    pub length_mm: [f64; 3],
+    /// Depth estimate and interval, mm.
+    pub depth_mm: [f64; 3],
+    /// Depth reported as saturated.
+    pub saturated: bool,
+    /// No good match.
+    pub no_match: bool,
+    /// Match quality.
+    pub match_quality: f64,
+}
+
+/// Median and 90th percentile of a set of errors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ErrorStats {
+    /// Cases scored.
+    pub n: usize,
+    /// Median.
+    pub median: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl ErrorStats {
+    fn of(mut v: Vec<f64>) -> Self {
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                // Nearest rank.
+                let k = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len());
+                v[k - 1]
+            }
+        };
+        ErrorStats {
+            n: v.len(),
+            median: q(0.5),
+            p90: q(0.9),
+            max: v.last().copied().unwrap_or(f64::NAN),
+        }
+    }
+}
+
+/// The scores.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    /// What was evaluated.
+    pub spec: EvalSpec,
+    /// Defects with a drop ≥ `min_drop_mm` detected, 0–1.
+    pub detection_rate: f64,
+    /// How many such defects.
+    pub detection_cases: usize,
+    /// Every defect case detected, 0–1.
+    pub detection_rate_all: f64,
+    /// Healthy cases called defective, 0–1.
+    pub false_alarm_rate: f64,
+    /// 95 % Wilson upper bound of the false-alarm rate.
+    pub false_alarm_upper95: f64,
+    /// |length estimate − truth| over the detected defects, mm.
+    pub length_error_mm: ErrorStats,
+    /// Share of the detected defects whose length lies in the reported interval.
+    pub length_coverage: f64,
+    /// |depth estimate − truth| over the detected defects shallower than the saturation
+    /// depth, mm.
+    pub depth_error_mm: ErrorStats,
+    /// Share of the detected defects whose depth lies in the reported interval.
+    pub depth_coverage: f64,
+    /// Share of the detected defects whose `saturated` flag is right (truth deeper than
+    /// the saturation depth).
+    pub depth_saturation_accuracy: f64,
+    /// Detected defects with the right shape, 0–1.
+    pub shape_accuracy: f64,
+    /// Detected defects of depth below the saturation depth with the right shape.
+    pub shape_accuracy_unsaturated: f64,
+    /// `confusion[true][estimated]` over the detected defects, shapes in `shapes` order.
+    pub shape_confusion: Vec<Vec<usize>>,
+    /// The shapes of the confusion matrix.
+    pub shapes: Vec<&'static str>,
+    /// Cases with no good match, 0–1.
+    pub no_match_rate: f64,
+    /// Every case.
+    pub cases: Vec<CaseResult>,
+}
+
+/// Why an evaluation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// A bad setting.
+    #[error("{0}")]
+    Spec(String),
+    /// The library's grid cannot be rebuilt.
+    #[error(transparent)]
+    Library(#[from] LibraryError),
+    /// Matching failed.
+    #[error("case {index}: {source}")]
+    Match {
+        /// Case.
+        index: usize,
+        /// Why.
+        source: MatchError,
+    },
+    /// Simulation failed.
+    #[error("case {index}: {message}")]
+    Simulation {
+        /// Case.
+        index: usize,
+        /// Why.
+        message: String,
+    },
+}
+
+fn range(v: &[f64]) -> (f64, f64) {
+    v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+        (a.min(x), b.max(x))
+    })
+}
+
+fn pick<T: Copy>(g: &mut Gaussian, v: &[T]) -> T {
+    let k = ((g.uniform() * v.len() as f64) as usize).min(v.len() - 1);
+    v[k]
+}
+
+fn wilson_upper(k: usize, n: usize) -> f64 {
+    if n == 0 {
+        return 1.0;
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2n = z * z / n;
+    let centre = (p + z2n / 2.0) / (1.0 + z2n);
+    let half = z * (p * (1.0 - p) / n + z2n / (4.0 * n)).sqrt() / (1.0 + z2n);
+    (centre + half).min(1.0)
+}
+
+/// The evaluation of a library: its grid, and the cases.
+#[derive(Debug)]
+pub struct Evaluation {
+    grid: Grid,
+    matcher: Matcher,
+    spec: EvalSpec,
+}
+
+impl Evaluation {
+    /// Prepare `spec` against `library` (its own grid, machine and simulation settings).
+    ///
+    /// # Errors
+    /// [`EvalError::Spec`] for zero windows or no cases, a library with no defect shape;
+    /// [`EvalError::Library`] when the library's grid cannot be rebuilt.
+    pub fn new(library: &SignatureLibrary, spec: EvalSpec) -> Result<Self, EvalError> {
+        if spec.windows == 0 {
+            return Err(EvalError::Spec("windows: expected at least 1".into()));
+        }
+        if spec.cases + spec.healthy == 0 {
+            return Err(EvalError::Spec("no cases: expected --cases or --healthy > 0".into()));
+        }
+        if !spec.snr_db.is_finite() {
+            return Err(EvalError::Spec(format!(
+                "snr {}: expected a finite ratio in dB",
+                spec.snr_db
+            )));
+        }
+        let header = library.header();
+        let grid = Grid::new(header.grid.clone(), header.machine.clone())?;
+        if !grid.defects.iter().any(|d| d.shape != DefectShape::None) {
+            return Err(EvalError::Spec("the library holds no defect".into()));
+        }
+        let matcher = Matcher::new(library).map_err(|source| EvalError::Match {
+            index: 0,
+            source,
+        })?;
+        Ok(Evaluation {
+            grid,
+            matcher,
+            spec,
+        })
+    }
+
+    /// Case `index`.
+    pub fn case(&self, index: usize) -> Case {
+        let g = &self.grid;
+        let mut r = Gaussian::new(point_seed(self.spec.seed, 2 * index));
+        let defects: Vec<&DefectNode> = g
+            .defects
+            .iter()
+            .filter(|d| d.shape != DefectShape::None)
+            .collect();
+        let mut shapes: Vec<DefectShape> = defects.iter().map(|d| d.shape).collect();
+        shapes.dedup();
+        let (l0, l1) = range(&defects.iter().map(|d| d.length_mm).collect::<Vec<_>>());
+        let (d0, d1) = range(&defects.iter().map(|d| d.depth_mm).collect::<Vec<_>>());
+        let widths: Vec<f64> = defects.iter().map(|d| d.width_mm).collect();
+        let healthy = index < self.spec.healthy;
+        // Draw everything for every case so that case i's operating point does not depend
+        // on whether it is healthy.
+        let shape = pick(&mut r, &shapes);
+        let length_mm = l0 + (l1 - l0) * r.uniform();
+        let depth_mm = (d0.ln() + (d1.ln() - d0.ln()) * r.uniform()).exp();
+        let width_mm = pick(&mut r, &widths);
+        let (speed_rad_s, excitation_hz) = match self.spec.operating {
+            OperatingDraw::Random => {
+                let (s0, s1) = range(&g.speeds_rad_s);
+                let (e0, e1) = range(&g.excitations_hz);
+                (s0 + (s1 - s0) * r.uniform(), e0 + (e1 - e0) * r.uniform())
+            }
+            OperatingDraw::Nodes => (pick(&mut r, &g.speeds_rad_s), pick(&mut r, &g.excitations_hz)),
+        };
+        let force_n = pick(&mut r, &g.forces_n);
+        let node = if healthy {
+            DefectNode {
+                shape: DefectShape::None,
+                depth_mm: 0.0,
+                length_mm: 0.0,
+                width_mm: 0.0,
+            }
+        } else {
+            DefectNode {
+                shape,
+                depth_mm,
+                length_mm,
+                width_mm,
+            }
+        };
+        let m = &g.machine;
+        let drop_mm = node
+            .defect()
+            .and_then(|d| {
+                Profile::new(
+                    &d,
+                    m.bearing.outer_race_diameter_mm * 1e-3,
+                    m.bearing.ball_diameter_mm * 1e-3,
+                )
+                .ok()
+            })
+            .map_or(0.0, |p| p.drop_m * 1e3);
+        Case {
+            index,
+            shape: node.shape,
+            depth_mm: node.depth_mm,
+            length_mm: node.length_mm,
+            width_mm: node.width_mm,
+            drop_mm,
+            speed_rad_s,
+            excitation_hz,
+            force_n,
+            noise_seed: point_seed(self.spec.seed, 2 * index + 1),
+        }
+    }
+
+    fn node(case: &Case) -> DefectNode {
+        DefectNode {
+            shape: case.shape,
+            depth_mm: case.depth_mm,
+            length_mm: case.length_mm,
+            width_mm: case.width_mm,
+        }
+    }
+
+    /// Simulate and diagnose case `index` with `matcher` (a clone of this evaluation's).
+    ///
+    /// # Errors
+    /// [`EvalError::Simulation`], [`EvalError::Match`].
+    pub fn run_case(&self, matcher: &mut Matcher, index: usize) -> Result<CaseResult, EvalError> {
+        let case = self.case(index);
+        let node = Self::node(&case);
+        let problem = self
+            .grid
+            .problem(&node, case.speed_rad_s, case.excitation_hz, case.force_n);
+        let mut sim = self.grid.simulation_spec();
+        let window = sim.duration_s;
+        sim.duration_s = window * self.spec.windows as f64;
+        let quantity = self.grid.spec.simulation.quantity;
+        let fail = |message: String| EvalError::Simulation { index, message };
+        let traj = simulate(&problem, &sim).map_err(|e| fail(e.to_string()))?;
+        let mut record = traj
+            .record(&problem, quantity)
+            .ok_or_else(|| fail(format!("no {quantity:?} in the simulation")))?;
+        crate::noise::add_noise(&mut record.samples, self.spec.snr_db, case.noise_seed);
+        let op = OperatingPoint {
+            speed_rad_s: case.speed_rad_s,
+            excitation_hz: case.excitation_hz,
+            force_n: case.force_n,
+            quantity,
+        };
+        let n = self.grid.window_samples();
+        let windows: Vec<_> = (0..self.spec.windows)
+            .map(|k| {
+                let mut w = record.clone();
+                w.samples = record.samples[k * n..(k + 1) * n].to_vec();
+                w.meta.start_time_s += (k * n) as f64 / record.meta.sample_rate_hz;
+                w
+            })
+            .collect();
+        let est: Estimate = matcher
+            .estimate_records_at(&windows, &op)
+            .map_err(|source| EvalError::Match { index, source })?;
+        Ok(CaseResult {
+            case,
+            defect: est.defect,
+            shape: est.shape,
+            length_mm: [est.length_mm.estimate, est.length_mm.low, est.length_mm.high],
+            depth_mm: [est.depth_mm.estimate, est.depth_mm.low, est.depth_mm.high],
+            saturated: est.depth_mm.saturated,
+            no_match: est.no_match,
+            match_quality: est.match_quality,
+        })
+    }
+
+    /// Run every case (in parallel on the current rayon pool; the result does not depend
+    /// on the thread count) and score them.
+    ///
+    /// # Errors
+    /// The first failing case's.
+    pub fn run(&self) -> Result<EvalReport, EvalError> {
+        let total = self.spec.cases + self.spec.healthy;
+        let results: Result<Vec<CaseResult>, EvalError> = (0..total)
+            .into_par_iter()
+            .map_init(|| self.matcher.clone(), |m, i| self.run_case(m, i))
+            .collect();
+        Ok(self.score(results?))
+    }
+
+    /// Score a set of results.
+    pub fn score(&self, cases: Vec<CaseResult>) -> EvalReport {
+        let spec = self.spec.clone();
+        let healthy: Vec<&CaseResult> = cases.iter().filter(|c| c.case.shape == DefectShape::None).collect();
+        let defects: Vec<&CaseResult> = cases.iter().filter(|c| c.case.shape != DefectShape::None).collect();
+        let rate = |v: &[&CaseResult]| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().filter(|c| c.defect).count() as f64 / v.len() as f64
+            }
+        };
+        let big: Vec<&CaseResult> = defects
+            .iter()
+            .copied()
+            .filter(|c| c.case.drop_mm >= spec.min_drop_mm)
+            .collect();
+        let detected: Vec<&CaseResult> = defects.iter().copied().filter(|c| c.defect).collect();
+        let share = |v: &[&CaseResult], f: &dyn Fn(&CaseResult) -> bool| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().filter(|c| f(c)).count() as f64 / v.len() as f64
+            }
+        };
+        let unsat: Vec<&CaseResult> = detected
+            .iter()
+            .copied()
+            .filter(|c| c.case.depth_mm < SATURATION_DEPTH_MM)
+            .collect();
+        let mut shapes: Vec<&'static str> = Vec::new();
+        for d in &self.grid.defects {
+            if d.shape != DefectShape::None && !shapes.contains(&d.shape.name()) {
+                shapes.push(d.shape.name());
+            }
+        }
+        let mut confusion = vec![vec![0usize; shapes.len()]; shapes.len()];
+        for c in &detected {
+            if let (Some(t), Some(e)) = (
+                shapes.iter().position(|s| *s == c.case.shape.name()),
+                shapes.iter().position(|s| *s == c.shape),
+            ) {
+                confusion[t][e] += 1;
+            }
+        }
+        let false_alarms = healthy.iter().filter(|c| c.defect).count();
+        let inside = |x: f64, iv: [f64; 3]| x >= iv[1] - 1e-12 && x <= iv[2] + 1e-12;
+        EvalReport {
+            detection_rate: rate(&big),
+            detection_cases: big.len(),
+            detection_rate_all: rate(&defects),
+            false_alarm_rate: rate(&healthy),
+            false_alarm_upper95: wilson_upper(false_alarms, healthy.len()),
+            length_error_mm: ErrorStats::of(
+                detected
+                    .iter()
+                    .map(|c| (c.length_mm[0] - c.case.length_mm).abs())
+                    .collect(),
+            ),
+            length_coverage: share(&detected, &|c| inside(c.case.length_mm, c.length_mm)),
+            depth_error_mm: ErrorStats::of(
+                unsat
+                    .iter()
+                    .map(|c| (c.depth_mm[0] - c.case.depth_mm).abs())
+                    .collect(),
+            ),
+            depth_coverage: share(&detected, &|c| {
+                inside(c.case.depth_mm, c.depth_mm)
+                    || (c.saturated && c.case.depth_mm >= c.depth_mm[1])
+            }),
+            depth_saturation_accuracy: share(&detected, &|c| {
+                c.saturated == (c.case.depth_mm > SATURATION_DEPTH_MM)
+            }),
+            shape_accuracy: share(&detected, &|c| c.shape == c.case.shape.name()),
+            shape_accuracy_unsaturated: share(&unsat, &|c| c.shape == c.case.shape.name()),
+            shape_confusion: confusion,
+            shapes,
+            no_match_rate: share(&cases.iter().collect::<Vec<_>>(), &|c| c.no_match),
+            cases,
+            spec,
+        }
+    }
+}
