@@ -23,20 +23,23 @@ use serde_json::json;
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::features::classify;
 use super::input::InputArgs;
+use super::matching::{
+    library_diagnoser, library_summary_json, library_window_json, LibraryDiagnoser, LibraryRequest,
+};
 use super::stream::{
     diagnosis_schema, make_diagnoser, stream_error, summary_json, summary_schema, window_json,
     WindowArgs, DIAGNOSIS_SCHEMA_NAME, READ_CHUNK, SUMMARY_SCHEMA_NAME,
 };
 use crate::atomic::write_atomic;
 use crate::diagnose::bearing::DiagnosisConfig;
-use crate::diagnose::matcher::{Estimate, Matcher, OperatingPoint};
+use crate::diagnose::matcher::Estimate;
 use crate::diagnose::plot::envelope_svg;
-use crate::diagnose::stream::StreamConfig;
-use crate::diagnose::stream::{BearingEstimator, StreamingDiagnoser, WindowEstimator};
+use crate::diagnose::stream::{
+    BearingEstimator, StreamingDiagnoser, WindowEstimator, WindowReport,
+};
 use crate::io::mcap_write::meta_map;
 use crate::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
-use crate::library::SignatureLibrary;
-use crate::record::{Record, Units};
+use crate::record::Record;
 use crate::simulate::Quantity;
 
 /// Diagnose one file.
@@ -355,97 +358,31 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// A positive finite flag value.
-fn positive(flag: &str, v: Option<f64>) -> Result<Option<f64>> {
-    match v {
-        Some(x) if !(x.is_finite() && x > 0.0) => bail!("{flag} {x} (expected a finite value > 0)"),
-        o => Ok(o),
-    }
-}
-
 /// `feeddiag diagnose FILE --library LIB`: match the file's windows against the library.
 fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
-    let library = SignatureLibrary::load(lib_path)
-        .with_context(|| format!("library '{}'", lib_path.display()))?;
-    let header = library.header();
-    let matcher = Matcher::new(&library)
-        .map_err(|e| anyhow::anyhow!("library '{}': {e}", lib_path.display()))?;
     let path = &args.input.file;
     let opts = args.input.read_options();
     let mut src = open_file_source(path, &opts)?;
     let meta = src.meta().clone();
-    let speed_hz = args.speed.shaft_hz()?.or(meta.shaft_speed_hz);
-    let freq = positive("--freq", args.freq)?.or(meta.excitation.as_ref().map(|e| e.frequency_hz));
-    let force = positive("--force", args.force)?.or(meta.excitation.as_ref().map(|e| e.force_n));
-    let mut warnings = meta.warnings.clone();
-    let quantity = match (args.quantity, &meta.units) {
-        (Some(q), _) => q,
-        (None, Units::Metre) => Quantity::Displacement,
-        (None, Units::MetrePerSecond) => Quantity::Velocity,
-        (None, Units::MetrePerSecondSquared) => Quantity::Acceleration,
-        (None, _) => {
-            warnings.push(format!(
-                "the file's units do not say what the samples are; taken as the library's {:?} (--quantity to state it)",
-                header.quantity
-            ));
-            header.quantity
-        }
+    let req = LibraryRequest {
+        library: lib_path,
+        speed: &args.speed,
+        freq: args.freq,
+        force: args.force,
+        quantity: args.quantity,
+        fs: args.input.fs_hz,
+        window: &args.window,
     };
-    let (Some(speed_hz), Some(freq), Some(force)) = (speed_hz, freq, force) else {
-        bail!(
-            "'{}': the operating point is incomplete (the file lacks it; expected --speed W or --rpm R, --freq HZ and --force N)",
-            path.display()
-        );
-    };
-    if (meta.sample_rate_hz - header.sample_rate_hz).abs() > 1e-9 * header.sample_rate_hz {
-        bail!(
-            "'{}': sampled at {} Hz, but the library's entries are at {} Hz (resample, or use a library built at this rate)",
-            path.display(),
-            meta.sample_rate_hz,
-            header.sample_rate_hz
-        );
-    }
-    let lib_window_s = header.window_samples as f64 / header.sample_rate_hz;
-    if (args.window.window_s - 1.0).abs() > 1e-12
-        && (args.window.window_s - lib_window_s).abs() > 1e-9
-    {
-        bail!(
-            "--window {} s: the library's entries are windows of {lib_window_s} s",
-            args.window.window_s
-        );
-    }
-    let op = OperatingPoint {
-        speed_rad_s: speed_hz * 2.0 * std::f64::consts::PI,
-        excitation_hz: freq,
-        force_n: force,
-        quantity,
-    };
-    // Refuse an operating point outside the grid before reading the file.
-    matcher
-        .estimate_features(
-            &crate::features::FeatureVector::new(library.schema().clone()),
-            &op,
-        )
-        .map_err(|e| anyhow::anyhow!("'{}': {e}", path.display()))?;
-    let cfg = StreamConfig {
-        window_s: lib_window_s,
-        hop_s: args.window.hop_s,
-    };
-    let mut diag = StreamingDiagnoser::new(meta.clone(), cfg, matcher.at(op))
-        .map_err(stream_error)
-        .with_context(|| format!("'{}'", path.display()))?;
+    let LibraryDiagnoser {
+        mut diag,
+        op,
+        mut warnings,
+    } = library_diagnoser(&req, &meta, &path.display().to_string())?;
     let mut windows: Vec<serde_json::Value> = Vec::new();
     let mut buf = Vec::with_capacity(READ_CHUNK);
-    let mut put = |reports: Vec<crate::diagnose::stream::WindowReport<Estimate>>| {
+    let mut put = |reports: Vec<WindowReport<Estimate>>| {
         if args.json {
-            windows.extend(reports.iter().map(|r| {
-                json!({
-                    "window": r.window,
-                    "start_sample": r.start_sample,
-                    "start_time_s": r.start_time_s,
-                    "estimate": r.estimate,
-                })
-            }));
+            windows.extend(reports.iter().map(library_window_json));
         }
     };
     loop {
@@ -491,7 +428,9 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
             "representative_window": rep.window,
             "windows": windows,
             "window_count": summary.running.windows,
+            "quantities": summary.running.quantities,
             "warnings": warnings,
+            "summary": library_summary_json(&summary, meta.sample_rate_hz, &op, &warnings),
         });
         serde_json::to_writer(&mut out, &doc)?;
         writeln!(out)?;

@@ -16,6 +16,7 @@ pub mod features;
 pub mod input;
 pub mod library;
 mod machine;
+mod matching;
 mod plot;
 mod progress;
 mod simulate;

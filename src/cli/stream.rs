@@ -3,9 +3,20 @@
 //! then one summary line.
 //!
 //! The windows and their JSON are the very ones of `feeddiag diagnose FILE --json`
-//! (its `windows` array and `summary`): both run [`StreamingDiagnoser`]. Signature-library
-//! matching (`--library`) is not available yet; this is the library-free envelope
-//! diagnosis.
+//! (its `windows` array and `summary`): both run [`StreamingDiagnoser`].
+//!
+//! `feeddiag stream --library LIB --fs HZ --speed W [--freq HZ --force N --quantity Q]
+//! < samples` matches each window against a signature library instead
+//! ([`crate::diagnose::matcher`]; `--bearing` is then not needed). The operating point
+//! and quantity are taken as `diagnose FILE --library` takes them (flags, else the
+//! stream's metadata, which only MCAP carries; the quantity else from the units, else
+//! the library's with a warning), and the window lines and the summary line are
+//! `diagnose --library --json`'s `windows` entries and `summary`. The running estimate
+//! of every line carries the size estimate of the leading class (`running.quantities`:
+//! `length_mm`, `depth_mm` with a 95 % interval of their mean over its windows), which
+//! tightens as windows accumulate. The library's entries are windows of one length and
+//! rate: another `--fs`, an operating point outside the grid or another quantity is
+//! refused before the first sample is read (exit 2).
 
 use std::io::Write;
 
@@ -14,14 +25,18 @@ use serde_json::{json, Value};
 
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::features::classify;
+use super::matching::{
+    library_diagnoser, library_summary_json, library_window_json, LibraryDiagnoser, LibraryRequest,
+};
 use crate::diagnose::bearing::{Diagnosis, DiagnosisConfig};
 use crate::diagnose::stream::{
     BearingEstimator, RunningEstimate, StreamConfig, StreamError, StreamSummary,
-    StreamingDiagnoser, WindowReport,
+    StreamingDiagnoser, WindowEstimator, WindowReport,
 };
 use crate::features::FeatureError;
 use crate::io::{open_stream, ReadOptions, SampleSource, StreamFormat};
 use crate::machine::geometry::BearingGeometry;
+use crate::simulate::Quantity;
 
 /// Samples asked of the source per read.
 pub(crate) const READ_CHUNK: usize = 8192;
@@ -56,6 +71,20 @@ pub struct Args {
     /// Accepted for symmetry with the other commands: the output is always JSON lines.
     #[arg(long)]
     pub json: bool,
+    /// Match against this signature library instead of the envelope diagnosis: defect,
+    /// shape, length and depth with intervals (`--bearing` is then not needed).
+    #[arg(long, value_name = "LIB.jsonl")]
+    pub library: Option<std::path::PathBuf>,
+    /// With `--library`: excitation frequency, Hz, if the stream does not carry it.
+    #[arg(long, value_name = "HZ", requires = "library")]
+    pub freq: Option<f64>,
+    /// With `--library`: excitation amplitude F0, N, if the stream does not carry it.
+    #[arg(long, value_name = "N", requires = "library")]
+    pub force: Option<f64>,
+    /// With `--library`: what the samples are (displacement, velocity, acceleration), if
+    /// the stream's units do not say.
+    #[arg(long, value_name = "Q", requires = "library")]
+    pub quantity: Option<Quantity>,
 }
 
 /// Analysis-window flags shared by `stream` and `diagnose`.
@@ -183,25 +212,71 @@ pub(crate) fn summary_json(
     })
 }
 
-/// Run `feeddiag stream`.
+/// Run `feeddiag stream` (with `--library`: library matching).
 ///
 /// # Errors
 /// Bad flags or a malformed stream (exit 2, after the windows before the damage and a
 /// summary line marked `"complete": false`); an internal failure (exit 3).
 pub fn run(args: &Args) -> Result<()> {
-    let Some((_, geometry)) = args.bearing.resolve()? else {
-        bail!("stream needs the monitored bearing: --bearing NAME (see `feeddiag bearings`) or --balls/--ball-diameter/--pitch-diameter");
-    };
-    let speed = args.speed.shaft_hz()?;
     let opts = ReadOptions {
         channel: args.channel.clone(),
         sample_rate_hz: args.fs_hz,
         topic: args.topic.clone(),
         field: args.field.clone(),
     };
+    if let Some(lib) = &args.library {
+        let mut src = open_stream(Box::new(std::io::stdin()), args.format, &opts, "stdin")?;
+        let meta = src.meta().clone();
+        let req = LibraryRequest {
+            library: lib,
+            speed: &args.speed,
+            freq: args.freq,
+            force: args.force,
+            quantity: args.quantity,
+            fs: args.fs_hz,
+            window: &args.window,
+        };
+        let LibraryDiagnoser {
+            mut diag,
+            op,
+            warnings,
+        } = library_diagnoser(&req, &meta, "stdin")?;
+        return pump(
+            src.as_mut(),
+            &mut diag,
+            library_window_json,
+            |s, src_warnings| {
+                let mut w = warnings.clone();
+                w.extend(src_warnings.iter().cloned());
+                library_summary_json(s, meta.sample_rate_hz, &op, &w)
+            },
+        );
+    }
+    let Some((_, geometry)) = args.bearing.resolve()? else {
+        bail!("stream needs the monitored bearing: --bearing NAME (see `feeddiag bearings`) or --balls/--ball-diameter/--pitch-diameter, or a signature library: --library LIB");
+    };
+    let speed = args.speed.shaft_hz()?;
     let mut src = open_stream(Box::new(std::io::stdin()), args.format, &opts, "stdin")?;
     let mut diag = make_diagnoser(geometry, speed, src.as_ref(), &args.window)?;
     let fs = src.meta().sample_rate_hz;
+    pump(src.as_mut(), &mut diag, window_json, |s, w| {
+        summary_json(s, fs, w)
+    })
+}
+
+/// Read `src` to its end through `diag`, printing one JSON line per window (flushed at
+/// once) and then the summary line (`summary(summary, source warnings)` with `complete`,
+/// and `error` after a failure).
+///
+/// # Errors
+/// A malformed stream or a window that cannot be estimated, after the windows before it
+/// and the summary line; a failed write to stdout.
+fn pump<E: WindowEstimator>(
+    src: &mut dyn SampleSource,
+    diag: &mut StreamingDiagnoser<E>,
+    window: impl Fn(&WindowReport<E::Estimate>) -> Value,
+    summary: impl Fn(&StreamSummary<E::Estimate>, &[String]) -> Value,
+) -> Result<()> {
     let mut out = std::io::stdout().lock();
     let mut buf = Vec::with_capacity(READ_CHUNK);
     let mut line = Vec::new();
@@ -224,7 +299,7 @@ pub fn run(args: &Args) -> Result<()> {
         let mut done = Vec::new();
         let pushed = diag.push_with(&buf, |w| done.push(w));
         for w in &done {
-            emit(&mut out, &window_json(w))?;
+            emit(&mut out, &window(w))?;
         }
         if let Err(e) = pushed {
             break Some(stream_error(e));
@@ -238,19 +313,19 @@ pub fn run(args: &Args) -> Result<()> {
         None => match diag.finish() {
             Ok(windows) => {
                 for w in &windows {
-                    emit(&mut out, &window_json(w))?;
+                    emit(&mut out, &window(w))?;
                 }
                 None
             }
             Err(e) => Some(stream_error(e)),
         },
     };
-    let mut summary = summary_json(&diag.summary(), fs, src.warnings());
-    summary["complete"] = json!(failure.is_none());
+    let mut last = summary(&diag.summary(), src.warnings());
+    last["complete"] = json!(failure.is_none());
     if let Some(e) = &failure {
-        summary["error"] = json!(format!("{e:#}"));
+        last["error"] = json!(format!("{e:#}"));
     }
-    emit(&mut out, &summary)?;
+    emit(&mut out, &last)?;
     match failure {
         Some(e) => Err(e.context("stdin")),
         None => Ok(()),

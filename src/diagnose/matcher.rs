@@ -250,6 +250,19 @@ impl WindowEstimate for Estimate {
         };
         (share * self.match_quality).clamp(0.0, 1.0)
     }
+    /// `length_mm` and `depth_mm` (the point estimates) of a defect; nothing for a
+    /// healthy window. A no-match window's class is `no_match`, so its figures never mix
+    /// with a matched class's.
+    fn quantities(&self) -> Vec<(&'static str, f64)> {
+        if self.defect {
+            vec![
+                ("length_mm", self.length_mm.estimate),
+                ("depth_mm", self.depth_mm.estimate),
+            ]
+        } else {
+            Vec::new()
+        }
+    }
 }
 
 /// Shape, length bits, width bits, operating node of a group of noise replicates.

@@ -28,6 +28,17 @@
 //! confidence; `share_interval` is the 95 % Wilson interval of the fraction of windows
 //! that class won, which narrows as 1/√n. See [`RunningEstimate`].
 //!
+//! # Running size estimate
+//! An estimate may also give named scalar quantities of its window
+//! ([`WindowEstimate::quantities`]: for the library matcher, `length_mm` and `depth_mm`
+//! of a defect). Per class and quantity the diagnoser keeps Welford's running mean and
+//! sum of squared deviations (three numbers, whatever the stream's length); the running
+//! estimate reports, over the windows of the leading class that gave the quantity, their
+//! mean and the 95 % interval of that mean, `mean ± 1.96·sd/√n`, which narrows as 1/√n
+//! ([`QuantityTally`]). It is the interval of the mean of the window estimates: it says
+//! how well the windows agree, not how far the estimator's own per-window interval
+//! reaches (that stays in each window's estimate).
+//!
 //! # Plugging in an estimator
 //! [`WindowEstimator`] is the per-window step: [`BearingEstimator`] (the library-free
 //! envelope diagnosis of [`super::bearing`]) is the first; a signature-library matcher
@@ -46,6 +57,13 @@ pub trait WindowEstimate: Clone + Serialize {
     fn class(&self) -> &str;
     /// Confidence in that class, 0–1.
     fn confidence(&self) -> f64;
+    /// Named scalar estimates of the window (`length_mm`, `depth_mm`, ...), averaged over
+    /// the windows of the running verdict's class ([`RunningEstimate::quantities`]). A
+    /// name must stand for the same quantity, in the same unit, in every window; a
+    /// non-finite value is skipped. Default: none.
+    fn quantities(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }
 
 /// The per-window step of a [`StreamingDiagnoser`]: planned for windows of one length and
@@ -204,6 +222,61 @@ pub struct ClassTally {
     pub mean_confidence: f64,
 }
 
+/// The running estimate of one quantity over the windows of the leading class (see the
+/// module documentation).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct QuantityTally {
+    /// The quantity, as [`WindowEstimate::quantities`] names it.
+    pub name: String,
+    /// Windows of the leading class that gave it.
+    pub windows: u64,
+    /// Their mean, in the quantity's unit.
+    pub mean: f64,
+    /// Their sample standard deviation (0 for one window).
+    pub sd: f64,
+    /// `mean − 1.96·sd/√n`; `-∞` (`null` in JSON) with fewer than two windows.
+    pub low: f64,
+    /// `mean + 1.96·sd/√n`; `+∞` (`null` in JSON) with fewer than two windows.
+    pub high: f64,
+}
+
+/// Welford's running mean and sum of squared deviations of one quantity of one class.
+#[derive(Debug, Clone)]
+struct Welford {
+    name: &'static str,
+    n: u64,
+    mean: f64,
+    m2: f64,
+}
+
+impl Welford {
+    fn add(&mut self, x: f64) {
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+
+    fn tally(&self) -> QuantityTally {
+        let z = 1.959_963_984_540_054_f64;
+        let (sd, low, high) = if self.n < 2 {
+            (0.0, f64::NEG_INFINITY, f64::INFINITY)
+        } else {
+            let sd = (self.m2.max(0.0) / (self.n - 1) as f64).sqrt();
+            let half = z * sd / (self.n as f64).sqrt();
+            (sd, self.mean - half, self.mean + half)
+        };
+        QuantityTally {
+            name: self.name.to_string(),
+            windows: self.n,
+            mean: self.mean,
+            sd,
+            low,
+            high,
+        }
+    }
+}
+
 /// The running estimate over the windows so far (see the module documentation).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunningEstimate {
@@ -219,6 +292,9 @@ pub struct RunningEstimate {
     pub share_interval: [f64; 2],
     /// Every class seen, in name order.
     pub classes: Vec<ClassTally>,
+    /// The quantities of the leading class's windows, in the order they first appeared
+    /// (empty before the first window, and for estimators without quantities).
+    pub quantities: Vec<QuantityTally>,
 }
 
 /// The end of a stream: the running estimate and what it rests on.
@@ -247,6 +323,7 @@ struct Tally<T> {
     score: f64,
     best_confidence: f64,
     best: Option<WindowReport<T>>,
+    quantities: Vec<Welford>,
 }
 
 /// The streaming diagnoser: push samples, get one [`WindowReport`] per completed window.
@@ -508,6 +585,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
                     score: 0.0,
                     best_confidence: f64::NEG_INFINITY,
                     best: None,
+                    quantities: Vec::new(),
                 });
                 self.tallies.len() - 1
             }
@@ -515,6 +593,24 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         let t = &mut self.tallies[idx];
         t.windows += 1;
         t.score += c;
+        for (name, x) in estimate.quantities() {
+            if !x.is_finite() {
+                continue;
+            }
+            let i = match t.quantities.iter().position(|q| q.name == name) {
+                Some(i) => i,
+                None => {
+                    t.quantities.push(Welford {
+                        name,
+                        n: 0,
+                        mean: 0.0,
+                        m2: 0.0,
+                    });
+                    t.quantities.len() - 1
+                }
+            };
+            t.quantities[i].add(x);
+        }
         let is_best = c > t.best_confidence;
         let report = WindowReport {
             window: self.windows - 1,
@@ -600,6 +696,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
                 vote_share: 0.0,
                 share_interval: [0.0, 1.0],
                 classes,
+                quantities: Vec::new(),
             },
             Some(t) => {
                 let share = if total_score > 0.0 {
@@ -615,6 +712,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
                     vote_share: share,
                     share_interval: wilson(t.windows, n),
                     classes,
+                    quantities: t.quantities.iter().map(Welford::tally).collect(),
                 }
             }
         }
@@ -775,6 +873,143 @@ mod tests {
         };
         assert!(narrow[1] - narrow[0] < r.share_interval[1] - r.share_interval[0]);
         assert_eq!(d.summary().representative.unwrap().window, 0);
+    }
+
+    /// Votes by the sign of the window's first sample and reports its absolute value as
+    /// `size` (and `twice` = 2·size for positive windows only).
+    #[derive(Debug, Clone, Serialize)]
+    struct Measured {
+        class: &'static str,
+        size: f64,
+    }
+    impl WindowEstimate for Measured {
+        fn class(&self) -> &str {
+            self.class
+        }
+        fn confidence(&self) -> f64 {
+            0.5
+        }
+        fn quantities(&self) -> Vec<(&'static str, f64)> {
+            if self.class == "pos" {
+                vec![("size", self.size), ("twice", 2.0 * self.size)]
+            } else {
+                vec![("size", self.size)]
+            }
+        }
+    }
+    #[derive(Debug)]
+    struct MeasuredEst;
+    impl WindowEstimator for MeasuredEst {
+        type Estimate = Measured;
+        type Error = FeatureError;
+        fn estimate(&mut self, w: &Record) -> Result<Measured, FeatureError> {
+            let x = w.samples[0];
+            Ok(Measured {
+                class: if x >= 0.0 { "pos" } else { "neg" },
+                size: x.abs(),
+            })
+        }
+        fn replan(&self, _len: usize) -> Result<Self, FeatureError> {
+            Ok(MeasuredEst)
+        }
+    }
+
+    /// `windows` windows of 10 constant samples: positive windows of sizes 1, 2, 3, 1,
+    /// 2, 3, ..., every fourth window negative with size 100.
+    fn sized_stream(windows: usize) -> Vec<f64> {
+        (0..windows)
+            .flat_map(|k| {
+                let v = if k % 4 == 3 {
+                    -100.0
+                } else {
+                    1.0 + (k % 3) as f64
+                };
+                std::iter::repeat_n(v, 10)
+            })
+            .collect()
+    }
+
+    fn sized_diag() -> StreamingDiagnoser<MeasuredEst> {
+        let cfg = StreamConfig {
+            window_s: 1.0,
+            hop_s: Some(1.0),
+        };
+        StreamingDiagnoser::new(RecordMeta::new(10.0, "x"), cfg, MeasuredEst).unwrap()
+    }
+
+    #[test]
+    fn running_quantities_follow_the_leading_class_and_narrow() {
+        let mut d = sized_diag();
+        let first = d.push(&sized_stream(1)).unwrap();
+        let q = &first[0].running.quantities;
+        assert_eq!(q.len(), 2);
+        assert_eq!(
+            (q[0].name.as_str(), q[0].windows, q[0].mean),
+            ("size", 1, 1.0)
+        );
+        assert!(q[0].low == f64::NEG_INFINITY && q[0].high == f64::INFINITY);
+
+        let mut width = Vec::new();
+        for n in [12, 48, 192] {
+            let mut d = sized_diag();
+            d.push(&sized_stream(n)).unwrap();
+            let r = d.running();
+            assert_eq!(r.class.as_deref(), Some("pos"));
+            let size = &r.quantities[0];
+            // Only the positive windows (3 in 4) count: sizes 1, 2, 3 equally often.
+            assert_eq!(size.windows, (n / 4 * 3) as u64);
+            assert!((size.mean - 2.0).abs() < 1e-12, "{size:?}");
+            assert!(size.low < 2.0 && 2.0 < size.high);
+            let twice = &r.quantities[1];
+            assert_eq!(twice.name, "twice");
+            assert!((twice.mean - 4.0).abs() < 1e-12);
+            assert!(((twice.high - twice.low) - 2.0 * (size.high - size.low)).abs() < 1e-9);
+            width.push(size.high - size.low);
+        }
+        // 4× the windows, half the width (to within the sd's small-sample bias).
+        for w in width.windows(2) {
+            assert!(w[1] < w[0] * 0.55 && w[1] > w[0] * 0.45, "{width:?}");
+        }
+
+        // The negative class keeps its own tally: it leads once it has the most votes.
+        let mut d = sized_diag();
+        d.push(&[-100.0; 30]).unwrap();
+        d.push(&[-50.0; 10]).unwrap();
+        let r = d.running();
+        assert_eq!(r.class.as_deref(), Some("neg"));
+        assert_eq!(r.quantities.len(), 1);
+        assert_eq!((r.quantities[0].windows, r.quantities[0].mean), (4, 87.5));
+    }
+
+    #[test]
+    fn running_quantities_do_not_depend_on_chunking() {
+        let x = sized_stream(40);
+        let whole = {
+            let mut d = sized_diag();
+            let r = d.push(&x).unwrap();
+            (serde_json::to_string(&r).unwrap(), d.summary().running)
+        };
+        let mut state = 7u64;
+        for max in [1usize, 3, 17, 64] {
+            let mut d = sized_diag();
+            let mut reports = Vec::new();
+            let mut rest = &x[..];
+            while !rest.is_empty() {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let k = (1 + (state as usize) % max).min(rest.len());
+                reports.extend(d.push(&rest[..k]).unwrap());
+                rest = &rest[k..];
+            }
+            assert_eq!(
+                serde_json::to_string(&reports).unwrap(),
+                whole.0,
+                "chunks ≤ {max}"
+            );
+            assert_eq!(d.summary().running, whole.1);
+        }
+        assert_eq!(whole.1.quantities[0].windows, 30);
     }
 
     #[test]
