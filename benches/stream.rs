@@ -1,16 +1,28 @@
-//! Samples per second through the streaming diagnoser on one core: the library-free
-//! bearing diagnosis (SKF 6205) of 10 kHz and 48 kHz noise in 1 s windows with a 50 % hop,
-//! pushed in 4096-sample chunks. MCAP read throughput is in `benches/io_read.rs`.
+//! Samples per second through the streaming diagnoser on one core (nothing on this path
+//! is parallel), pushed in 4096-sample chunks, 1 s windows with a 50 % hop:
+//! - `stream_diagnose`: the library-free bearing diagnosis (SKF 6205) of 10 kHz and
+//!   48 kHz noise;
+//! - `library_stream`: signature-library matching (`StreamingDiagnoser<Matcher>`) against
+//!   the shipped `signatures/liu2023/library.jsonl` of 10 s of simulated 10 kHz
+//!   displacement (4 mm × 0.05 mm rectangular defect at 16 rad/s, 120 Hz, 50 N: 5 s
+//!   simulated, played twice, with 20 dB noise over the 10 s). The matcher is built once, outside the measurement, as the CLI builds it
+//!   once per stream.
 //!
-//! `cargo bench --bench stream`; criterion reports elements/s = samples/s.
+//! MCAP read throughput is in `benches/io_read.rs`.
+//!
+//! `cargo bench --bench stream [-- library]`; criterion reports elements/s = samples/s.
 
 use std::hint::black_box;
+use std::path::Path;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use feeddiag::diagnose::bearing::DiagnosisConfig;
+use feeddiag::diagnose::matcher::{Matcher, OperatingPoint};
 use feeddiag::diagnose::stream::{StreamConfig, StreamingDiagnoser};
+use feeddiag::library::{DefectNode, DefectShape, Grid, SignatureLibrary};
 use feeddiag::machine::catalogue::lookup;
 use feeddiag::record::RecordMeta;
+use feeddiag::simulate::{simulate, Quantity};
 
 fn bench_stream(c: &mut Criterion) {
     let mut g = c.benchmark_group("stream_diagnose");
@@ -47,5 +59,54 @@ fn bench_stream(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_stream);
+fn bench_library(c: &mut Criterion) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("signatures/liu2023");
+    let library = SignatureLibrary::load(&dir.join("library.jsonl")).unwrap();
+    let grid = Grid::load(&dir.join("grid.toml")).unwrap();
+    let node = DefectNode {
+        shape: DefectShape::Rectangle,
+        depth_mm: 0.05,
+        length_mm: 4.0,
+        width_mm: 3.0,
+    };
+    let problem = grid.problem(&node, 16.0, 120.0, 50.0);
+    let mut spec = grid.simulation_spec();
+    // The nut reaches the end of the screw before 10 s: 5 s simulated, played twice.
+    spec.duration_s = 5.0;
+    let traj = simulate(&problem, &spec).unwrap();
+    let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
+    rec.samples = rec.samples.repeat(2);
+    feeddiag::noise::add_noise(&mut rec.samples, 20.0, 1);
+    let n = rec.samples.len();
+    let op = OperatingPoint {
+        speed_rad_s: 16.0,
+        excitation_hz: 120.0,
+        force_n: 50.0,
+        quantity: Quantity::Displacement,
+    };
+    let matcher = Matcher::new(&library).unwrap().at(op);
+
+    let mut g = c.benchmark_group("library_stream");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function("10kHz_1s_windows_liu2023", |b| {
+        b.iter_batched(
+            || matcher.clone(),
+            |m| {
+                let mut d =
+                    StreamingDiagnoser::new(rec.meta.clone(), StreamConfig::default(), m).unwrap();
+                let mut windows = 0;
+                for chunk in rec.samples.chunks(4096) {
+                    d.push_with(chunk, |_| windows += 1).unwrap();
+                }
+                assert_eq!(windows, 19);
+                black_box(windows)
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_stream, bench_library);
 criterion_main!(benches);
