@@ -12,8 +12,11 @@
 //! ([`crate::diagnose::matcher`]), at the operating point of the file's metadata or of
 //! `--speed/--rpm`, `--freq`, `--force`, `--quantity`; the JSON's `defect`, `shape`,
 //! `length_mm`, `depth_mm`, `match_quality` are those of the representative window (the
-//! most confident window of the running verdict's class), `windows` has every window's
-//! estimate.
+//! most confident window of the running verdict's class), `quantities` is the running
+//! size estimate over the windows of the verdict's class, `windows` has every window's
+//! estimate with the running estimate and `summary` the summary: the very lines
+//! `feeddiag stream --library` prints (the setup and the JSON are shared, in
+//! `cli/matching.rs`).
 
 use std::path::PathBuf;
 
