@@ -11,8 +11,10 @@
 //! With `--library LIB` the windows are matched against a signature library instead
 //! ([`crate::diagnose::matcher`]), at the operating point of the file's metadata or of
 //! `--speed/--rpm`, `--freq`, `--force`, `--quantity`; the JSON's `defect`, `shape`,
-//! `length_mm`, `depth_mm`, `match_quality` are those of the representative window (the
-//! most confident window of the running verdict's class), `quantities` is the running
+//! `length_mm`, `depth_mm`, `match_quality` are those of all the windows matched
+//! together (`estimate_basis`: the order-line model averages their features; with a
+//! library without order features, the representative window's, the most confident
+//! window of the running verdict's class), `quantities` is the running
 //! size estimate over the windows of the verdict's class, `windows` has every window's
 //! estimate with the running estimate and `summary` the summary: the very lines
 //! `feeddiag stream --library` prints (the setup and the JSON are shared, in
@@ -409,7 +411,12 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         return Err(super::Internal("a finished stream without a window".into()).into());
     };
     warnings.extend(src.warnings().iter().cloned());
-    let e = &rep.estimate;
+    // All windows matched together where the library allows it (order-line model), else
+    // the representative window.
+    let (e, basis) = match &summary.combined {
+        Some(c) => (c, "all windows combined"),
+        None => (&rep.estimate, "representative window"),
+    };
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
@@ -426,6 +433,8 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
             "no_match": e.no_match,
             "best_distance": e.best_distance,
             "nearest": e.nearest,
+            "statistic": e.statistic,
+            "estimate_basis": basis,
             "verdict": summary.running.class,
             "confidence": summary.running.confidence,
             "representative_window": rep.window,
@@ -442,8 +451,9 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
             "no good match in the library".to_string()
         } else if e.defect {
             format!(
-                "{} defect, length {:.1} mm [{:.1}, {:.1}], depth {} mm [{}, {}]{}",
+                "{} defect (shape share {:.2}), length {:.1} mm [{:.1}, {:.1}], depth {:.4} mm [{:.4}, {:.4}]{}",
                 e.shape,
+                e.shape_share,
                 e.length_mm.estimate,
                 e.length_mm.low,
                 e.length_mm.high,
@@ -461,7 +471,7 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         };
         writeln!(
             out,
-            "{}: {what} (match quality {:.2}; {} windows)",
+            "{}: {what} (match quality {:.2}; {} windows, {basis})",
             path.display(),
             e.match_quality,
             summary.running.windows

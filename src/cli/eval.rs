@@ -112,12 +112,12 @@ fn print_summary(r: &EvalReport) {
         r.length_coverage
     );
     println!(
-        "depth error, mm     median {:.4}, p90 {:.4} (n {}, below saturation); coverage {:.3}; saturation flag right {:.3}",
+        "depth error, mm     median {:.4}, p90 {:.4} (n {}, below saturation); coverage {:.3}; reported saturated {:.3}",
         r.depth_error_mm.median,
         r.depth_error_mm.p90,
         r.depth_error_mm.n,
         r.depth_coverage,
-        r.depth_saturation_accuracy
+        r.saturated_share
     );
     println!(
         "shape accuracy      {:.3} (below saturation {:.3}); confusion {:?} over {:?}",

@@ -12,7 +12,6 @@ use super::common::SpeedArgs;
 use super::stream::{stream_error, WindowArgs};
 use crate::diagnose::matcher::{Estimate, MatchError, Matcher, OperatingPoint};
 use crate::diagnose::stream::{StreamConfig, StreamSummary, StreamingDiagnoser, WindowReport};
-use crate::features::FeatureVector;
 use crate::library::SignatureLibrary;
 use crate::record::{RecordMeta, Units};
 use crate::simulate::Quantity;
@@ -125,7 +124,7 @@ pub(crate) fn library_diagnoser(
     };
     // Refuse an operating point outside the grid before reading a sample, naming where
     // the value came from.
-    if let Err(e) = matcher.estimate_features(&FeatureVector::new(library.schema().clone()), &op) {
+    if let Err(e) = matcher.check_operating_point(&op) {
         let origin = match &e {
             MatchError::OutsideGrid { what, .. } => {
                 let (flag, given) = if what.starts_with("speed") {
@@ -175,6 +174,7 @@ pub(crate) fn library_window_json(r: &WindowReport<Estimate>) -> Value {
         "duration_s": r.duration_s,
         "estimate": r.estimate,
         "running": r.running,
+        "combined": r.combined,
     })
 }
 
@@ -205,6 +205,7 @@ pub(crate) fn library_summary_json(
         "quantities": r.quantities,
         "representative_window": s.representative.as_ref().map(|w| w.window),
         "representative": s.representative.as_ref().map(|w| &w.estimate),
+        "combined": s.combined,
         "warnings": warnings,
     })
 }

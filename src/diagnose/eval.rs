@@ -20,7 +20,7 @@
 //! - `false_alarm_rate`: healthy cases called defective, with a 95 % Wilson upper bound;
 //! - `length_error_mm`, `depth_error_mm`: |estimate − truth| over the detected defects
 //!   (depth: only those shallower than the saturation depth, where the depth is
-//!   identifiable; deeper ones score `depth_saturation_accuracy`);
+//!   identifiable);
 //! - coverage: the share of detected defects whose truth lies in the reported interval;
 //! - `shape_accuracy` over the detected defects, and its confusion matrix.
 
@@ -181,9 +181,9 @@ pub struct EvalReport {
     pub depth_error_mm: ErrorStats,
     /// Share of the detected defects whose depth lies in the reported interval.
     pub depth_coverage: f64,
-    /// Share of the detected defects whose `saturated` flag is right (truth deeper than
-    /// the saturation depth).
-    pub depth_saturation_accuracy: f64,
+    /// Share of the detected defects reported `saturated` (depth bounded from below
+    /// only).
+    pub saturated_share: f64,
     /// Detected defects with the right shape, 0–1.
     pub shape_accuracy: f64,
     /// Detected defects of depth below the saturation depth with the right shape.
@@ -226,9 +226,10 @@ pub enum EvalError {
 }
 
 fn range(v: &[f64]) -> (f64, f64) {
-    v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-        (a.min(x), b.max(x))
-    })
+    v.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        })
 }
 
 fn pick<T: Copy>(g: &mut Gaussian, v: &[T]) -> T {
@@ -268,7 +269,9 @@ impl Evaluation {
             return Err(EvalError::Spec("windows: expected at least 1".into()));
         }
         if spec.cases + spec.healthy == 0 {
-            return Err(EvalError::Spec("no cases: expected --cases or --healthy > 0".into()));
+            return Err(EvalError::Spec(
+                "no cases: expected --cases or --healthy > 0".into(),
+            ));
         }
         if !spec.snr_db.is_finite() {
             return Err(EvalError::Spec(format!(
@@ -281,10 +284,8 @@ impl Evaluation {
         if !grid.defects.iter().any(|d| d.shape != DefectShape::None) {
             return Err(EvalError::Spec("the library holds no defect".into()));
         }
-        let matcher = Matcher::new(library).map_err(|source| EvalError::Match {
-            index: 0,
-            source,
-        })?;
+        let matcher =
+            Matcher::new(library).map_err(|source| EvalError::Match { index: 0, source })?;
         Ok(Evaluation {
             grid,
             matcher,
@@ -319,7 +320,10 @@ impl Evaluation {
                 let (e0, e1) = range(&g.excitations_hz);
                 (s0 + (s1 - s0) * r.uniform(), e0 + (e1 - e0) * r.uniform())
             }
-            OperatingDraw::Nodes => (pick(&mut r, &g.speeds_rad_s), pick(&mut r, &g.excitations_hz)),
+            OperatingDraw::Nodes => (
+                pick(&mut r, &g.speeds_rad_s),
+                pick(&mut r, &g.excitations_hz),
+            ),
         };
         let force_n = pick(&mut r, &g.forces_n);
         let node = if healthy {
@@ -414,7 +418,11 @@ impl Evaluation {
             case,
             defect: est.defect,
             shape: est.shape,
-            length_mm: [est.length_mm.estimate, est.length_mm.low, est.length_mm.high],
+            length_mm: [
+                est.length_mm.estimate,
+                est.length_mm.low,
+                est.length_mm.high,
+            ],
             depth_mm: [est.depth_mm.estimate, est.depth_mm.low, est.depth_mm.high],
             saturated: est.depth_mm.saturated,
             no_match: est.no_match,
@@ -439,8 +447,14 @@ impl Evaluation {
     /// Score a set of results.
     pub fn score(&self, cases: Vec<CaseResult>) -> EvalReport {
         let spec = self.spec.clone();
-        let healthy: Vec<&CaseResult> = cases.iter().filter(|c| c.case.shape == DefectShape::None).collect();
-        let defects: Vec<&CaseResult> = cases.iter().filter(|c| c.case.shape != DefectShape::None).collect();
+        let healthy: Vec<&CaseResult> = cases
+            .iter()
+            .filter(|c| c.case.shape == DefectShape::None)
+            .collect();
+        let defects: Vec<&CaseResult> = cases
+            .iter()
+            .filter(|c| c.case.shape != DefectShape::None)
+            .collect();
         let rate = |v: &[&CaseResult]| {
             if v.is_empty() {
                 f64::NAN
@@ -506,9 +520,7 @@ impl Evaluation {
                 inside(c.case.depth_mm, c.depth_mm)
                     || (c.saturated && c.case.depth_mm >= c.depth_mm[1])
             }),
-            depth_saturation_accuracy: share(&detected, &|c| {
-                c.saturated == (c.case.depth_mm > SATURATION_DEPTH_MM)
-            }),
+            saturated_share: share(&detected, &|c| c.saturated),
             shape_accuracy: share(&detected, &|c| c.shape == c.case.shape.name()),
             shape_accuracy_unsaturated: share(&unsat, &|c| c.shape == c.case.shape.name()),
             shape_confusion: confusion,

@@ -1,7 +1,50 @@
 //! Matching a window's features against the signature library: defect present or not,
 //! shape, length and depth, each with an interval, and the nearest entries as evidence.
 //!
-//! # Method
+//! Two models, chosen by the library's features: the **order-line likelihood** when the
+//! library holds the raw-spectrum lines at the orders of BPFO (`[features] orders` in its
+//! grid; the shipped library does), else the **generic feature distance**.
+//!
+//! # Order-line likelihood (libraries with `ord_bpfo_*` features)
+//! The defect's signature in the feed system's displacement is a pulse train at BPFO
+//! whose pulses last as long as a ball takes to cross the defect
+//! ([`crate::features::orders`]). Its lines `|X_1|`, `Re Y_k`, `Im Y_k` (`k = 2..K`,
+//! phases referred to the fundamental's) are the components `y` matched, in the
+//! record's units, with white measurement noise of known variance: the record's `σ_c²`
+//! is measured from its own spectrum, each entry's likewise (the library's noise).
+//! 1. **Operating point**: as for the generic model (bracketing nodes, linear weights,
+//!    refusal outside the grid). Components within two bins of the excitation's first
+//!    three harmonics are not compared (the extractor subtracted those lines).
+//! 2. **Model error**: for every entry and axis (speed, excitation, length, log-depth)
+//!    the leave-one-node-out residual `r²` of its components (an end node takes its
+//!    inner neighbour's). Interpolating at `t` between nodes adds `4·(t(1−t))²·r²` to the
+//!    variance: a quarter of `r²` at mid-cell where the quadratic error law gives a
+//!    sixteenth (a factor 2 of margin in amplitude).
+//! 3. **Statistic**: `χ² = Σ_j (y_q − y)² / (σ_q² + σ_e² + model)` over the compared
+//!    components (`dof` of them); several windows average `y_q` and divide `σ_q²` by
+//!    their number.
+//! 4. **Detection**: a defect when the healthy entry is rejected: `χ²_healthy` above the
+//!    `1 − false_alarm` point of `χ²_dof` (default 1e-3 per window). This test uses only
+//!    the record's own noise floor, so it holds at any SNR, not only the library's.
+//! 5. **Size and shape**: `χ²` on a search grid over (shape, length, log-depth), 10
+//!    steps per length cell and 4 per depth cell, bilinear between the class nodes. The
+//!    estimate is the best point; the intervals span every point within
+//!    `interval_chi2` (3.84: 95 % for one parameter, the others profiled out) of the best,
+//!    one search step wider on each side. `saturated` when the depth interval reaches the
+//!    deepest node: the record only bounds the depth from below (MODEL.md item 8: from
+//!    about 2.4 µm the ball unloads completely and a rectangular defect's signature no
+//!    longer changes with depth; the ramps of half-sine and triangle shapes keep it
+//!    changing a little longer). `shape_share`: `exp(−Δχ²/2)` of each shape's best point,
+//!    normalised: about 1/3 each means the record cannot tell the shapes apart.
+//! 6. **Fit**: `match_quality` is the tail probability of the best fit's `χ²` (on
+//!    `dof − 2` degrees of freedom; the healthy entry's on `dof` when healthy); `no_match`
+//!    below `no_match_p` (default 1e-3), or (with `match_quality` 0) when the record's RMS is more than
+//!    `level_tolerance` (default 2) times off the healthy entry's at its operating point:
+//!    the RMS is the excitation's response, which a defect changes by a few per cent, so a
+//!    record far off it is of another machine, sensor gain or unit, and its order lines
+//!    cannot be compared.
+//!
+//! # Generic feature distance (other libraries)
 //! 1. **Operating point.** The entries of the record's speed, excitation and force: the
 //!    grid node itself, or a linear interpolation of the (transformed, standardised)
 //!    features between the two bracketing nodes on each axis. Outside the grid, or for
@@ -21,30 +64,25 @@
 //!    `mean` is never used ([`EXCLUDED`]).
 //! 4. **Distance.** `D² = Σ w·Δz² / Σ w` over the features finite in the query.
 //!    `s²` = mean `D²` between noise replicates, of the quiet kind when the best match
-//!    is healthy-like and of the deep kind otherwise (noise moves the features of a
-//!    quiet signal more). Between grid nodes `s²` grows by `4·t(1−t)` times the
-//!    leave-one-node-out interpolation `D²` of each interpolated axis.
+//!    is healthy-like and of the deep kind otherwise. Between grid nodes `s²` grows by
+//!    `4·t(1−t)` times the leave-one-node-out interpolation `D²` of each interpolated
+//!    axis.
 //! 5. **Estimate.** Classes the library cannot tell from the healthy entry at this
 //!    operating point (`D²` to it ≤ `band·s²`) are *healthy-like*: `defect` is false when
 //!    the best match is one. The band: every class with `D² ≤ D²_best + band·s²`
 //!    (default band 2), weighted `exp(−(D² − D²_best) / (2 s²))`. Length and depth
 //!    intervals span the defect classes in the band, widened by half the grid step on
-//!    each side (a node stands for its cell; log scale for depth). `saturated` when the
-//!    band reaches beyond [`SATURATION_DEPTH_MM`]: the depth is then only "at least
-//!    `low`", `high` is the deepest node. `match_quality` = `D_ref / D_best` capped at 1,
-//!    with `D_ref` the 95th percentile of the library's own nearest-neighbour
-//!    distances; `no_match` when `D_best² > (no_match_factor · D_ref)² + interpolation`
-//!    (default factor 3); `defect` and the intervals are then those of the nearest
-//!    class, for what they are worth.
+//!    each side. `match_quality` = `D_ref / D_best` capped at 1, with `D_ref` the 95th
+//!    percentile of the library's own nearest-neighbour distances; `no_match` when
+//!    `D_best² > (no_match_factor · D_ref)² + interpolation` (default factor 3).
 //!
 //! # Limits (measured)
-//! One 1 s window at 30 dB detects defects and calls healthy records healthy, but
-//! resolves neither shape nor, off the length nodes, length: the intervals say so
-//! (1–10 mm for an off-node 4.5 mm defect). Linear interpolation in speed is coarse
-//! (leave-one-node-out `D²` 0.71, about 3× the deep replicate noise).
-//!
-//! Measured on `signatures/liu2023/library.jsonl` (tests/matcher_library.rs): see the
-//! figures quoted in that file's doc comments.
+//! See `feeddiag eval` ([`super::eval`]) and the figures in README.md: with the order
+//! lines, one 1 s window at 20 dB detects every defect of the shipped grid's range with
+//! no false alarm in the cases drawn, and the length to about 0.1 mm (median); the shape
+//! of a defect deeper than the saturation depth is not identifiable. The generic
+//! distance, measured before the order lines existed, detected defects at 30 dB but
+//! resolved neither shape nor length between the nodes.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -56,8 +94,8 @@ use crate::features::{
     FeatureConfig, FeatureError, FeatureExtractor, FeatureSchema, FeatureVector,
 };
 use crate::library::{DefectShape, SignatureLibrary};
-use crate::record::{Record, RecordMeta, Units};
 use crate::numeric::gamma::{chi2_isf, chi2_sf};
+use crate::record::{Record, RecordMeta, Units};
 use crate::simulate::Quantity;
 
 /// Defects at most this deep (mm, under half the saturation depth: the ball stays
@@ -116,6 +154,11 @@ pub struct MatcherConfig {
     /// Order-line model: "no good match" when the best fit's `χ²` tail probability is
     /// below this.
     pub no_match_p: f64,
+    /// Order-line model: "no good match" when the record's RMS differs from the healthy
+    /// entry's at its operating point by more than this factor either way (the RMS is
+    /// the excitation's response, nearly independent of the defect: another machine,
+    /// sensor, gain or unit).
+    pub level_tolerance: f64,
 }
 
 impl Default for MatcherConfig {
@@ -127,6 +170,7 @@ impl Default for MatcherConfig {
             false_alarm: 1e-3,
             interval_chi2: 3.841_458_820_694_124,
             no_match_p: 1e-3,
+            level_tolerance: 2.0,
         }
     }
 }
@@ -257,6 +301,8 @@ pub struct OrderStatistic {
     pub dof: usize,
     /// Detection threshold on `chi2_healthy`: the `1 − false_alarm` point of `χ²_dof`.
     pub threshold: f64,
+    /// The record's RMS over the healthy entry's at its operating point.
+    pub level_ratio: f64,
 }
 
 impl WindowEstimate for Estimate {
@@ -337,6 +383,8 @@ pub struct Matcher {
     op: Option<OperatingPoint>,
     /// The order-line model, when the library has the order features.
     orders: Option<OrderModel>,
+    /// The windows a stream has matched so far ([`WindowEstimator::combined`]).
+    running: Option<RunningSums>,
 }
 
 /// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
@@ -628,6 +676,7 @@ impl Matcher {
             )?,
             op: None,
             orders: None,
+            running: None,
         };
         // Replicate distance s² and the nearest-neighbour reference D_ref.
         let (mut quiet, mut loud) = (Vec::new(), Vec::new());
@@ -665,6 +714,7 @@ impl Matcher {
             me.reference_distance = me.replicate_d2.sqrt();
         }
         if let Some(mut om) = OrderModel::new(library) {
+            om.r2 = me.order_residuals(&om);
             om.loo = me.order_loo(&om);
             me.orders = Some(om);
         }
@@ -724,6 +774,15 @@ impl Matcher {
         } else {
             sum / n as f64
         }
+    }
+
+    /// The order-line model's leave-one-node-out interpolation error on speed,
+    /// excitation, length and log-depth: the residual's RMS relative to the components'
+    /// RMS, per component (`None` without order features).
+    pub fn order_interpolation_errors(&self) -> Option<[Vec<f64>; 4]> {
+        self.orders
+            .as_ref()
+            .map(|om| om.loo.clone().map(|v| v.iter().map(|x| x.sqrt()).collect()))
     }
 
     /// Leave-one-node-out interpolation `D²` on speed and excitation.
@@ -789,6 +848,24 @@ impl Matcher {
             .collect()
     }
 
+    /// Whether the library can be used at `op`: its quantity, and every axis inside the
+    /// grid.
+    ///
+    /// # Errors
+    /// [`MatchError::Quantity`], [`MatchError::OutsideGrid`].
+    pub fn check_operating_point(&self, op: &OperatingPoint) -> Result<(), MatchError> {
+        if op.quantity != self.quantity {
+            return Err(MatchError::Quantity {
+                got: op.quantity,
+                library: self.quantity,
+            });
+        }
+        bracket(&self.speeds, op.speed_rad_s, "speed (rad/s)")?;
+        bracket(&self.excitations, op.excitation_hz, "excitation (Hz)")?;
+        bracket(&self.forces, op.force_n, "force (N)")?;
+        Ok(())
+    }
+
     /// Match features (extracted with the library's extractor) at an operating point.
     ///
     /// # Errors
@@ -817,16 +894,11 @@ impl Matcher {
             return Err(MatchError::Library("no window to match".into()));
         }
         if let Some(om) = &self.orders {
-            if op.quantity != self.quantity {
-                return Err(MatchError::Quantity {
-                    got: op.quantity,
-                    library: self.quantity,
-                });
-            }
+            self.check_operating_point(op)?;
             // The mean of the windows' components; its noise variance is the mean of
             // theirs over the number of windows.
             let n = om.len();
-            let (mut y, mut count, mut v) = (vec![0.0; n], vec![0usize; n], 0.0);
+            let (mut y, mut count, mut v, mut rms) = (vec![0.0; n], vec![0usize; n], 0.0, 0.0);
             for w in windows {
                 for (j, x) in order_components(&om.names, w).into_iter().enumerate() {
                     if x.is_finite() {
@@ -835,6 +907,7 @@ impl Matcher {
                     }
                 }
                 v += w.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
+                rms += w.get("rms").unwrap_or(f64::NAN).powi(2);
             }
             for (yj, &c) in y.iter_mut().zip(&count) {
                 *yj = if c > 0 { *yj / c as f64 } else { f64::NAN };
@@ -846,7 +919,7 @@ impl Matcher {
                     "the record's features lack the order-line noise floor".into(),
                 ));
             }
-            return self.estimate_orders(om, &y, vq, op);
+            return self.estimate_orders(om, &y, vq, (rms / k).sqrt(), op);
         }
         let m = self.used.len();
         let (mut sum, mut count) = (vec![0.0; m], vec![0usize; m]);
@@ -1121,16 +1194,61 @@ impl Matcher {
     /// [`MatchError::Library`] when no operating point is known; as
     /// [`Matcher::estimate_record_at`].
     pub fn estimate_record(&mut self, record: &Record) -> Result<Estimate, MatchError> {
-        let op = self
-            .op
+        let op = self.operating_point_of(record)?;
+        self.estimate_record_at(record, &op)
+    }
+
+    /// The operating point of [`Matcher::at`], or else of the record's metadata.
+    fn operating_point_of(&self, record: &Record) -> Result<OperatingPoint, MatchError> {
+        self.op
             .or_else(|| OperatingPoint::from_meta(&record.meta, self.quantity))
             .ok_or_else(|| {
                 MatchError::Library(
                     "no operating point: the record states no shaft speed and excitation".into(),
                 )
-            })?;
-        self.estimate_record_at(record, &op)
+            })
     }
+
+    /// Add a window's features to the running sums of [`WindowEstimator::combined`].
+    fn accumulate(&mut self, features: &FeatureVector, op: OperatingPoint) {
+        let Some(om) = &self.orders else {
+            return;
+        };
+        let n = om.len();
+        let r = self.running.get_or_insert_with(|| RunningSums {
+            y: vec![0.0; n],
+            count: vec![0; n],
+            v: 0.0,
+            rms2: 0.0,
+            windows: 0,
+            op,
+        });
+        for (j, x) in order_components(&om.names, features)
+            .into_iter()
+            .enumerate()
+        {
+            if x.is_finite() {
+                r.y[j] += x;
+                r.count[j] += 1;
+            }
+        }
+        r.v += features.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
+        r.rms2 += features.get("rms").unwrap_or(f64::NAN).powi(2);
+        r.windows += 1;
+        r.op = op;
+    }
+}
+
+/// Running sums of the windows' order components, for the combined estimate: bounded
+/// memory whatever the stream's length.
+#[derive(Debug, Clone)]
+struct RunningSums {
+    y: Vec<f64>,
+    count: Vec<usize>,
+    v: f64,
+    rms2: f64,
+    windows: usize,
+    op: OperatingPoint,
 }
 
 /// The bounds of the cell around node `x` on `axis`: halfway (geometric mean if `log`)
@@ -1155,8 +1273,37 @@ impl WindowEstimator for Matcher {
     type Estimate = Estimate;
     type Error = MatchError;
 
+    /// Match the window, and add it to the running sums of
+    /// [`WindowEstimator::combined`].
     fn estimate(&mut self, window: &Record) -> Result<Estimate, MatchError> {
-        self.estimate_record(window)
+        let op = self.operating_point_of(window)?;
+        let features = self.window_features(window, &op)?;
+        let estimate = self.estimate_features(&features, &op)?;
+        self.accumulate(&features, op);
+        Ok(estimate)
+    }
+
+    /// The windows so far matched together (order-line model only): the mean of their
+    /// components, with the noise variance of one window divided by
+    /// `independent_windows`; the model error does not shrink, so the intervals tighten
+    /// down to it and no further.
+    fn combined(&self, independent_windows: f64) -> Option<Estimate> {
+        let (om, r) = (self.orders.as_ref()?, self.running.as_ref()?);
+        if r.windows == 0 {
+            return None;
+        }
+        let k = r.windows as f64;
+        let y: Vec<f64> =
+            r.y.iter()
+                .zip(&r.count)
+                .map(|(&s, &c)| if c > 0 { s / c as f64 } else { f64::NAN })
+                .collect();
+        let vq = r.v / k / independent_windows.max(1.0);
+        if !vq.is_finite() {
+            return None;
+        }
+        self.estimate_orders(om, &y, vq, (r.rms2 / k).sqrt(), &r.op)
+            .ok()
     }
 
     /// The library's entries are windows of one length: a stream shorter than that
@@ -1187,10 +1334,15 @@ struct OrderModel {
     y: Vec<Vec<f64>>,
     /// Per entry: the noise variance `σ_c²` of one component.
     v: Vec<f64>,
+    /// Per entry: the RMS of the window.
+    rms: Vec<f64>,
     /// Per axis (speed, excitation, length, log-depth) and component: the
     /// leave-one-node-out residual's mean square relative to the component's mean square
     /// over the defect entries.
     loo: [Vec<f64>; 4],
+    /// Per axis, entry and component: the leave-one-node-out squared residual
+    /// ([`Matcher::order_residuals`]).
+    r2: [Vec<Vec<f64>>; 4],
 }
 
 /// Axis of an interpolation-error estimate.
@@ -1202,12 +1354,22 @@ enum Axis {
     Depth = 3,
 }
 
+/// Mean square of the finite components of `y`.
+fn mean_square(y: &[f64]) -> f64 {
+    let (s, n) = y
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / n as f64
+    }
+}
+
 /// The order-line components of a feature vector (`NaN` where absent).
 fn order_components(names: &[String], v: &FeatureVector) -> Vec<f64> {
-    names
-        .iter()
-        .map(|n| v.get(n).unwrap_or(f64::NAN))
-        .collect()
+    names.iter().map(|n| v.get(n).unwrap_or(f64::NAN)).collect()
 }
 
 impl OrderModel {
@@ -1216,6 +1378,7 @@ impl OrderModel {
         let schema = library.schema();
         let idx = |n: &str| schema.names.iter().position(|x| x == n);
         let noise = idx("ord_bpfo_noise")?;
+        let rms_col = idx("rms")?;
         let mut names = vec!["ord_bpfo_k1_amp".to_string()];
         let mut order = vec![1];
         idx(&names[0])?;
@@ -1239,18 +1402,39 @@ impl OrderModel {
             .iter()
             .map(|e| e.features.values()[noise].powi(2))
             .collect();
+        let rms = library
+            .entries()
+            .iter()
+            .map(|e| e.features.values()[rms_col])
+            .collect();
         Some(OrderModel {
             names,
             order,
             y,
             v,
+            rms,
             loo: [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
+            r2: std::array::from_fn(|_| Vec::new()),
         })
     }
 
     fn len(&self) -> usize {
         self.names.len()
     }
+}
+
+/// A class at the operating point: its interpolated components, their noise variance,
+/// the representative entry, the operating-point interpolation variance, and the
+/// length and depth residuals.
+#[derive(Debug, Clone)]
+struct ClassAt {
+    y: Vec<f64>,
+    v: f64,
+    rms: f64,
+    rep: usize,
+    model: Vec<f64>,
+    r2_length: Vec<f64>,
+    r2_depth: Vec<f64>,
 }
 
 /// One point of the (shape, length, depth) search.
@@ -1263,75 +1447,114 @@ struct SearchPoint {
 }
 
 impl Matcher {
-    /// Leave-one-node-out relative residuals of the order components on every axis.
-    fn order_loo(&self, om: &OrderModel) -> [Vec<f64>; 4] {
+    /// Leave-one-node-out residuals of the order components on every axis, per entry:
+    /// `r²` of entry `i` on an axis is the squared difference between its components and
+    /// the linear interpolation of its two neighbours on that axis (log scale for depth).
+    /// An end node takes the residual of its inner neighbour; an axis of fewer than
+    /// three nodes has none (0).
+    fn order_residuals(&self, om: &OrderModel) -> [Vec<Vec<f64>>; 4] {
         let n = om.len();
-        let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-        let acc = |axis: Axis, a: usize, b: usize, mid: usize, t: f64, sums: &mut [Vec<f64>; 8]| {
-            for j in 0..n {
-                let p = (1.0 - t) * om.y[a][j] + t * om.y[b][j];
-                let r = om.y[mid][j] - p;
-                if r.is_finite() {
-                    sums[2 * axis as usize][j] += r * r;
-                    sums[2 * axis as usize + 1][j] += om.y[mid][j] * om.y[mid][j];
-                }
-            }
-        };
-        let mut sums: [Vec<f64>; 8] = std::array::from_fn(|_| vec![0.0; n]);
+        let e = om.y.len();
+        let mut r2: [Vec<Vec<f64>>; 4] = std::array::from_fn(|_| vec![vec![f64::NAN; n]; e]);
         let grid = self.class_grid();
-        for (&(c, s, e, f), &i) in &self.at {
-            if self.classes[c].shape == DefectShape::None {
+        // The entry of the neighbour `k` on `axis` of entry (c, s, x, f).
+        let neighbour =
+            |axis: Axis, c: usize, s: usize, x: usize, f: usize, k: usize| -> Option<usize> {
+                match axis {
+                    Axis::Speed => self.at.get(&(c, k, x, f)).copied(),
+                    Axis::Excitation => self.at.get(&(c, s, k, f)).copied(),
+                    Axis::Length | Axis::Depth => {
+                        let cl = self.classes[c];
+                        let li = find(&self.lengths, cl.length_mm)?;
+                        let di = find(&self.depths, cl.depth_mm)?;
+                        let key = if matches!(axis, Axis::Length) {
+                            (cl.shape, di, k)
+                        } else {
+                            (cl.shape, k, li)
+                        };
+                        grid.get(&key)
+                            .and_then(|&c2| self.at.get(&(c2, s, x, f)))
+                            .copied()
+                    }
+                }
+            };
+        let depth_ln: Vec<f64> = self.depths.iter().map(|d| d.ln()).collect();
+        for (&(c, s, x, f), &i) in &self.at {
+            let cl = self.classes[c];
+            if cl.shape == DefectShape::None {
                 continue;
             }
-            // Speed and excitation.
+            let li = find(&self.lengths, cl.length_mm).unwrap_or(0);
+            let di = find(&self.depths, cl.depth_mm).unwrap_or(0);
             for (axis, k, nodes) in [
                 (Axis::Speed, s, &self.speeds),
-                (Axis::Excitation, e, &self.excitations),
+                (Axis::Excitation, x, &self.excitations),
+                (Axis::Length, li, &self.lengths),
+                (Axis::Depth, di, &depth_ln),
             ] {
-                if k == 0 || k + 1 >= nodes.len() {
+                if nodes.len() < 3 {
+                    r2[axis as usize][i] = vec![0.0; n];
                     continue;
                 }
-                let key = |k2: usize| match axis {
-                    Axis::Speed => (c, k2, e, f),
-                    _ => (c, s, k2, f),
+                // The interior node whose residual this entry takes.
+                let m = k.clamp(1, nodes.len() - 2);
+                let mid = if m == k {
+                    Some(i)
+                } else {
+                    neighbour(axis, c, s, x, f, m)
                 };
-                if let (Some(&a), Some(&b)) = (self.at.get(&key(k - 1)), self.at.get(&key(k + 1)))
-                {
-                    let t = (nodes[k] - nodes[k - 1]) / (nodes[k + 1] - nodes[k - 1]);
-                    acc(axis, a, b, i, t, &mut sums);
-                }
-            }
-            // Length and depth, at this operating node.
-            let cl = self.classes[c];
-            let (Some(li), Some(di)) = (find(&self.lengths, cl.length_mm), find(&self.depths, cl.depth_mm)) else {
-                continue;
-            };
-            let entry = |l: usize, d: usize| {
-                grid.get(&(cl.shape, d, l))
-                    .and_then(|&c2| self.at.get(&(c2, s, e, f)))
-                    .copied()
-            };
-            if li > 0 && li + 1 < self.lengths.len() {
-                if let (Some(a), Some(b)) = (entry(li - 1, di), entry(li + 1, di)) {
-                    let l = &self.lengths;
-                    acc(Axis::Length, a, b, i, (l[li] - l[li - 1]) / (l[li + 1] - l[li - 1]), &mut sums);
-                }
-            }
-            if di > 0 && di + 1 < self.depths.len() {
-                if let (Some(a), Some(b)) = (entry(li, di - 1), entry(li, di + 1)) {
-                    let d = &self.depths;
-                    let t = (d[di] / d[di - 1]).ln() / (d[di + 1] / d[di - 1]).ln();
-                    acc(Axis::Depth, a, b, i, t, &mut sums);
+                let (Some(mid), Some(a), Some(b)) = (
+                    mid,
+                    neighbour(axis, c, s, x, f, m - 1),
+                    neighbour(axis, c, s, x, f, m + 1),
+                ) else {
+                    continue;
+                };
+                let t = (nodes[m] - nodes[m - 1]) / (nodes[m + 1] - nodes[m - 1]);
+                for (j, out) in r2[axis as usize][i].iter_mut().enumerate() {
+                    let r = om.y[mid][j] - ((1.0 - t) * om.y[a][j] + t * om.y[b][j]);
+                    *out = if r.is_finite() { r * r } else { 0.0 };
                 }
             }
         }
-        for (axis, o) in out.iter_mut().enumerate() {
-            for j in 0..n {
-                let den = sums[2 * axis + 1][j];
-                o[j] = if den > 0.0 { sums[2 * axis][j] / den } else { 0.0 };
+        for axis in &mut r2 {
+            for row in axis.iter_mut() {
+                for v in row.iter_mut() {
+                    if !v.is_finite() {
+                        *v = 0.0;
+                    }
+                }
             }
         }
-        out
+        r2
+    }
+
+    /// Summary of the residuals: per axis and component, the RMS residual over the
+    /// defect entries relative to their components' RMS.
+    fn order_loo(&self, om: &OrderModel) -> [Vec<f64>; 4] {
+        let n = om.len();
+        std::array::from_fn(|axis| {
+            (0..n)
+                .map(|j| {
+                    let (mut num, mut den) = (0.0, 0.0);
+                    for (&(c, _, _, _), &i) in &self.at {
+                        if self.classes[c].shape == DefectShape::None {
+                            continue;
+                        }
+                        let ms = mean_square(&om.y[i]);
+                        if ms.is_finite() {
+                            num += om.r2[axis][i][j];
+                            den += ms;
+                        }
+                    }
+                    if den > 0.0 {
+                        num / den
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
     }
 
     /// (shape, depth node, length node) → class.
@@ -1341,7 +1564,10 @@ impl Matcher {
             if cl.shape == DefectShape::None {
                 continue;
             }
-            if let (Some(d), Some(l)) = (find(&self.depths, cl.depth_mm), find(&self.lengths, cl.length_mm)) {
+            if let (Some(d), Some(l)) = (
+                find(&self.depths, cl.depth_mm),
+                find(&self.lengths, cl.length_mm),
+            ) {
                 g.insert((cl.shape, d, l), c);
             }
         }
@@ -1355,6 +1581,7 @@ impl Matcher {
         om: &OrderModel,
         yq: &[f64],
         vq: f64,
+        rms_q: f64,
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
         let bs = bracket(&self.speeds, op.speed_rad_s, "speed (rad/s)")?;
@@ -1368,7 +1595,10 @@ impl Matcher {
             .config
             .bearing
             .as_ref()
-            .map(|g| g.fault_frequencies(op.speed_rad_s / (2.0 * std::f64::consts::PI)).bpfo_hz)
+            .map(|g| {
+                g.fault_frequencies(op.speed_rad_s / (2.0 * std::f64::consts::PI))
+                    .bpfo_hz
+            })
             .ok_or_else(|| MatchError::Library("the library's features name no bearing".into()))?;
         let df = self.sample_rate_hz / self.window_samples as f64;
         let mask: Vec<bool> = (0..n)
@@ -1384,20 +1614,28 @@ impl Matcher {
                 "no order line of the record can be compared (all beyond Nyquist or under the excitation's lines)".into(),
             ));
         }
-        // Relative interpolation variance of the operating point.
-        let op_rel: Vec<f64> = (0..n)
-            .map(|j| {
-                [(&bs, Axis::Speed), (&be, Axis::Excitation)]
-                    .iter()
-                    .filter(|(b, _)| b.len() == 2)
-                    .map(|(b, a)| 4.0 * (b[0].1 * b[1].1).powi(2) * om.loo[*a as usize][j])
-                    .sum()
-            })
+        // The weight of the interpolation variance on each bracketed operating axis:
+        // 4·(t(1−t))², a quarter of the leave-one-node-out residual at mid-cell (the
+        // residual at twice the spacing, for an error growing as the square of it, is 16
+        // times the mid-cell error's square: a margin of 2 in amplitude).
+        let g_op: Vec<(Axis, f64)> = [(&bs, Axis::Speed), (&be, Axis::Excitation)]
+            .iter()
+            .filter(|(b, _)| b.len() == 2)
+            .map(|(b, a)| (*a, 4.0 * (b[0].1 * b[1].1).powi(2)))
             .collect();
         // Every class at the operating point.
-        let mut yc: Vec<Option<(Vec<f64>, f64, usize)>> = Vec::with_capacity(self.classes.len());
+        let mut yc: Vec<Option<ClassAt>> = Vec::with_capacity(self.classes.len());
         'class: for c in 0..self.classes.len() {
-            let (mut y, mut v, mut rep, mut best_w) = (vec![0.0; n], 0.0, 0usize, -1.0);
+            let mut at = ClassAt {
+                y: vec![0.0; n],
+                v: 0.0,
+                rms: 0.0,
+                rep: 0,
+                model: vec![0.0; n],
+                r2_length: vec![0.0; n],
+                r2_depth: vec![0.0; n],
+            };
+            let mut best_w = -1.0;
             for &(s, ws) in &bs {
                 for &(e, we) in &be {
                     for &(f, wf) in &bf {
@@ -1408,18 +1646,26 @@ impl Matcher {
                         };
                         if w > best_w {
                             best_w = w;
-                            rep = i;
+                            at.rep = i;
                         }
-                        for (acc, x) in y.iter_mut().zip(&om.y[i]) {
-                            *acc += w * x;
+                        for j in 0..n {
+                            at.y[j] += w * om.y[i][j];
+                            at.r2_length[j] += w * om.r2[Axis::Length as usize][i][j];
+                            at.r2_depth[j] += w * om.r2[Axis::Depth as usize][i][j];
+                            for &(axis, g) in &g_op {
+                                at.model[j] += w * g * om.r2[axis as usize][i][j];
+                            }
                         }
-                        v += w * om.v[i];
+                        at.v += w * om.v[i];
+                        at.rms += w * om.rms[i];
                     }
                 }
             }
-            yc.push(Some((y, v, rep)));
+            yc.push(Some(at));
         }
-        let d2 = |y: &[f64], v: f64, rel_extra: &dyn Fn(usize) -> f64| -> f64 {
+        // χ² of the record against components `y` with component variances `var(j)`
+        // (noise of the record and of the library, and model error).
+        let d2 = |y: &[f64], var: &dyn Fn(usize) -> f64| -> f64 {
             let mut s = 0.0;
             for j in 0..n {
                 if !mask[j] {
@@ -1429,17 +1675,18 @@ impl Matcher {
                 if !d.is_finite() {
                     continue;
                 }
-                let var = vq + v + (op_rel[j] + rel_extra(j)) * y[j] * y[j];
-                s += d * d / var.max(f64::MIN_POSITIVE);
+                s += d * d / var(j).max(f64::MIN_POSITIVE);
             }
             s
         };
+        let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq + c.v + c.model[j]);
         let healthy = self
             .classes
             .iter()
             .position(|c| c.shape == DefectShape::None)
-            .and_then(|c| yc[c].as_ref().map(|h| (c, h)));
-        let d2_healthy = healthy.map_or(f64::INFINITY, |(_, (y, v, _))| d2(y, *v, &|_| 0.0));
+            .and_then(|c| yc[c].as_ref());
+        let d2_healthy = healthy.map_or(f64::INFINITY, node_d2);
+        let level_ratio = healthy.map_or(f64::NAN, |h| rms_q / h.rms);
 
         // The (shape, length, depth) search over the bilinear interpolation of the nodes.
         let grid = self.class_grid();
@@ -1460,17 +1707,23 @@ impl Matcher {
         for &shape in &shapes {
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
-                    ((a / LENGTH_STEPS).min(nl - 2), (a as f64 / LENGTH_STEPS as f64) - (a / LENGTH_STEPS).min(nl - 2) as f64)
+                    (
+                        (a / LENGTH_STEPS).min(nl - 2),
+                        (a as f64 / LENGTH_STEPS as f64) - (a / LENGTH_STEPS).min(nl - 2) as f64,
+                    )
                 } else {
                     (0, 0.0)
                 };
                 for b in 0..steps(nd, DEPTH_STEPS) {
                     let (di, u) = if nd > 1 {
-                        ((b / DEPTH_STEPS).min(nd - 2), (b as f64 / DEPTH_STEPS as f64) - (b / DEPTH_STEPS).min(nd - 2) as f64)
+                        (
+                            (b / DEPTH_STEPS).min(nd - 2),
+                            (b as f64 / DEPTH_STEPS as f64) - (b / DEPTH_STEPS).min(nd - 2) as f64,
+                        )
                     } else {
                         (0, 0.0)
                     };
-                    let corner = |dl: usize, dd: usize| -> Option<&(Vec<f64>, f64, usize)> {
+                    let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
                         let l = (li + dl).min(nl - 1);
                         let d = (di + dd).min(nd - 1);
                         grid.get(&(shape, d, l)).and_then(|&c| yc[c].as_ref())
@@ -1480,14 +1733,18 @@ impl Matcher {
                     else {
                         continue;
                     };
+                    let cs = [c00, c10, c01, c11];
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
-                    for j in 0..n {
-                        y[j] = w[0] * c00.0[j] + w[1] * c10.0[j] + w[2] * c01.0[j] + w[3] * c11.0[j];
+                    let mix = |f: &dyn Fn(&ClassAt) -> f64| -> f64 {
+                        cs.iter().zip(&w).map(|(c, w)| w * f(c)).sum()
+                    };
+                    for (j, yj) in y.iter_mut().enumerate() {
+                        *yj = mix(&|c| c.y[j]);
                     }
-                    let v = w[0] * c00.1 + w[1] * c10.1 + w[2] * c01.1 + w[3] * c11.1;
+                    let v = mix(&|c| c.v);
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
-                    let dd = d2(&y, v, &|j| {
-                        gl * om.loo[Axis::Length as usize][j] + gd * om.loo[Axis::Depth as usize][j]
+                    let dd = d2(&y, &|j| {
+                        vq + v + mix(&|c| c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j])
                     });
                     let length_mm = if nl > 1 {
                         self.lengths[li] + t * (self.lengths[li + 1] - self.lengths[li])
@@ -1495,7 +1752,8 @@ impl Matcher {
                         self.lengths[0]
                     };
                     let depth_mm = if nd > 1 {
-                        (self.depths[di].ln() + u * (self.depths[di + 1] / self.depths[di]).ln()).exp()
+                        (self.depths[di].ln() + u * (self.depths[di + 1] / self.depths[di]).ln())
+                            .exp()
                     } else {
                         self.depths[0]
                     };
@@ -1508,10 +1766,7 @@ impl Matcher {
                 }
             }
         }
-        let best = points
-            .iter()
-            .copied()
-            .min_by(|a, b| a.d2.total_cmp(&b.d2));
+        let best = points.iter().copied().min_by(|a, b| a.d2.total_cmp(&b.d2));
         let threshold = chi2_isf(nu as f64, self.config.false_alarm);
         let defect = d2_healthy > threshold && best.is_some();
         let d2_min = best.map_or(d2_healthy, |b| b.d2.min(d2_healthy));
@@ -1531,7 +1786,8 @@ impl Matcher {
         let delta = self.config.interval_chi2;
         let (length_mm, depth_mm, shape, shape_share, band_size, d2_fit, dof_fit) = match best {
             Some(b) if defect => {
-                let band: Vec<&SearchPoint> = points.iter().filter(|p| p.d2 <= b.d2 + delta).collect();
+                let band: Vec<&SearchPoint> =
+                    points.iter().filter(|p| p.d2 <= b.d2 + delta).collect();
                 let (l_lo, l_hi) = band.iter().fold((f64::INFINITY, 0.0f64), |(a, c), p| {
                     (a.min(p.length_mm), c.max(p.length_mm))
                 });
@@ -1540,6 +1796,25 @@ impl Matcher {
                 });
                 let deepest = *self.depths.last().unwrap_or(&d_hi);
                 let saturated = d_hi >= deepest * (1.0 - 1e-9);
+                // The band's edges lie between search points: one search step out.
+                let step = |nodes: &[f64], x: f64, per: usize, log: bool| -> f64 {
+                    let k = nodes
+                        .iter()
+                        .rposition(|&a| a <= x * (1.0 + 1e-12))
+                        .unwrap_or(0);
+                    let k = k.min(nodes.len().saturating_sub(2));
+                    match nodes.get(k + 1) {
+                        Some(&b) if log => (b / nodes[k]).ln() / per as f64,
+                        Some(&b) => (b - nodes[k]) / per as f64,
+                        None => 0.0,
+                    }
+                };
+                let (l_first, l_last) = (self.lengths[0], *self.lengths.last().unwrap_or(&l_hi));
+                let l_lo = (l_lo - step(&self.lengths, l_lo, LENGTH_STEPS, false)).max(l_first);
+                let l_hi = (l_hi + step(&self.lengths, l_hi, LENGTH_STEPS, false)).min(l_last);
+                let d_lo = (d_lo * (-step(&self.depths, d_lo, DEPTH_STEPS, true)).exp())
+                    .max(self.depths[0]);
+                let d_hi = (d_hi * step(&self.depths, d_hi, DEPTH_STEPS, true).exp()).min(deepest);
                 let share = weight(shape_best(b.shape)) / w_shapes.max(f64::MIN_POSITIVE);
                 (
                     Interval {
@@ -1581,11 +1856,14 @@ impl Matcher {
             ),
         };
         let p_fit = chi2_sf(dof_fit as f64, d2_fit);
+        let level_ok = level_ratio.is_finite()
+            && level_ratio <= self.config.level_tolerance
+            && level_ratio >= 1.0 / self.config.level_tolerance;
         // Evidence: the nodes nearest in D².
         let mut node_d2: Vec<(usize, usize, f64)> = yc
             .iter()
             .enumerate()
-            .filter_map(|(c, x)| x.as_ref().map(|(y, v, rep)| (c, *rep, d2(y, *v, &|_| 0.0))))
+            .filter_map(|(c, x)| x.as_ref().map(|a| (c, a.rep, node_d2(a))))
             .collect();
         node_d2.sort_by(|a, b| a.2.total_cmp(&b.2));
         let nearest = node_d2
@@ -1609,8 +1887,8 @@ impl Matcher {
             healthy_share,
             length_mm,
             depth_mm,
-            match_quality: p_fit,
-            no_match: p_fit < self.config.no_match_p,
+            match_quality: if level_ok { p_fit } else { 0.0 },
+            no_match: p_fit < self.config.no_match_p || !level_ok,
             best_distance: d2_fit.sqrt(),
             band_size,
             nearest,
@@ -1619,6 +1897,7 @@ impl Matcher {
                 chi2_best: d2_fit,
                 dof: nu,
                 threshold,
+                level_ratio,
             }),
         })
     }

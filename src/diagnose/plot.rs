@@ -132,12 +132,7 @@ pub fn eval_svg(report: &super::eval::EvalReport) -> Result<String, PlotError> {
         (DefectShape::HalfSine, RGBColor(30, 70, 200)),
         (DefectShape::Triangle, RGBColor(20, 150, 60)),
     ];
-    let colour = |s: DefectShape| {
-        colours
-            .iter()
-            .find(|c| c.0 == s)
-            .map_or(BLACK, |c| c.1)
-    };
+    let colour = |s: DefectShape| colours.iter().find(|c| c.0 == s).map_or(BLACK, |c| c.1);
     let defects: Vec<_> = report
         .cases
         .iter()
@@ -153,7 +148,12 @@ pub fn eval_svg(report: &super::eval::EvalReport) -> Result<String, PlotError> {
         .map(|c| c.case.drop_mm)
         .filter(|d| *d > 0.0)
         .collect();
-    let dmin = drops.iter().copied().fold(f64::INFINITY, f64::min).min(1e-3) * 0.5;
+    let dmin = drops
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+        .min(1e-3)
+        * 0.5;
     let dmax = drops.iter().copied().fold(0.0, f64::max).max(1e-2) * 2.0;
     let mut svg = String::new();
     {
@@ -243,7 +243,10 @@ pub fn eval_svg(report: &super::eval::EvalReport) -> Result<String, PlotError> {
             .map_err(err)?;
         chart
             .draw_series(std::iter::once(PathElement::new(
-                vec![(s.min_drop_mm.max(dmin), -0.3), (s.min_drop_mm.max(dmin), 1.3)],
+                vec![
+                    (s.min_drop_mm.max(dmin), -0.3),
+                    (s.min_drop_mm.max(dmin), 1.3),
+                ],
                 RGBColor(150, 150, 150).stroke_width(1),
             )))
             .map_err(err)?;
@@ -269,7 +272,10 @@ pub fn eval_svg(report: &super::eval::EvalReport) -> Result<String, PlotError> {
 ///
 /// # Errors
 /// [`PlotError`] for a drawing or write failure.
-pub fn eval_plot(path: &std::path::Path, report: &super::eval::EvalReport) -> Result<(), PlotError> {
+pub fn eval_plot(
+    path: &std::path::Path,
+    report: &super::eval::EvalReport,
+) -> Result<(), PlotError> {
     let svg = eval_svg(report)?;
     crate::atomic::write_atomic(path, |w| w.write_all(svg.as_bytes())).map_err(err)
 }

@@ -90,6 +90,15 @@ pub trait WindowEstimator {
     fn replan(&self, len: usize) -> Result<Self, Self::Error>
     where
         Self: Sized;
+
+    /// The estimate of all the windows estimated so far taken together, where the
+    /// estimator can combine them (a library matcher averages their features); `None`
+    /// otherwise. `independent_windows` is how many independent windows' worth of noise
+    /// they hold (fewer than their number when they overlap).
+    fn combined(&self, independent_windows: f64) -> Option<Self::Estimate> {
+        let _ = independent_windows;
+        None
+    }
 }
 
 /// Window length and hop.
@@ -207,6 +216,10 @@ pub struct WindowReport<T> {
     pub estimate: T,
     /// The running estimate over this window and all before it.
     pub running: RunningEstimate,
+    /// The estimator's estimate of this window and all before it taken together
+    /// ([`WindowEstimator::combined`]; absent when the estimator cannot combine).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub combined: Option<T>,
 }
 
 /// The running tally of one class.
@@ -314,6 +327,9 @@ pub struct StreamSummary<T> {
     /// The most confident window of the verdict class (the first on ties): its evidence
     /// stands for the stream's.
     pub representative: Option<WindowReport<T>>,
+    /// Every window taken together ([`WindowEstimator::combined`]), if the estimator can
+    /// combine them.
+    pub combined: Option<T>,
 }
 
 #[derive(Debug, Clone)]
@@ -620,6 +636,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             duration_s: len as f64 / self.sample_rate_hz,
             estimate,
             running: self.running(),
+            combined: self.estimator.combined(self.independent_windows()),
         };
         if is_best {
             let t = &mut self.tallies[idx];
@@ -663,6 +680,17 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         self.short_window = true;
         let r = self.emit(0, len);
         Ok(vec![r?])
+    }
+
+    /// How many independent windows' worth of noise the windows so far hold: with a hop
+    /// `h` shorter than the window `w`, `1 + (n − 1)·h/w` (each new window brings `h`
+    /// new samples), else `n`.
+    pub fn independent_windows(&self) -> f64 {
+        let n = self.windows as f64;
+        if n <= 1.0 {
+            return n;
+        }
+        1.0 + (n - 1.0) * (self.hop as f64 / self.window_len.max(1) as f64).min(1.0)
     }
 
     /// The running estimate over the windows so far.
@@ -739,6 +767,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             unanalysed_tail_samples: self.total.saturating_sub(covered),
             running,
             representative,
+            combined: self.estimator.combined(self.independent_windows()),
         }
     }
 }

@@ -246,8 +246,7 @@ mod tests {
                     7.0 + (0..3)
                         .map(|k| {
                             let kk = (k + 1) as f64;
-                            amps[k]
-                                * (2.0 * std::f64::consts::PI * kk * f0 * t + phases[k]).cos()
+                            amps[k] * (2.0 * std::f64::consts::PI * kk * f0 * t + phases[k]).cos()
                         })
                         .sum::<f64>()
                 })
