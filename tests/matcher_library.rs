@@ -1,19 +1,15 @@
 //! Matching simulated records against the shipped library `signatures/liu2023`
 //! (1 s windows, 30 dB noise, noise seeds other than the library's).
 //!
-//! Measured (Matcher defaults, band 2·s², no-match at 3·D_ref), 2026-12-14:
-//! - library: replicate D² s² = 0.848 (quiet) / 0.217 (deep defects); leave-one-node-out
-//!   interpolation D² 0.712 (speed) / 0.341 (excitation); D_ref = 0.449; heaviest
-//!   weights rms 26, shape_factor 22, kurtosis 20, skewness 13.5.
-//! - healthy at 16 rad/s, 120 Hz, seeds 7 and 8: healthy (healthy share 0.86, 0.94;
-//!   D_best 0.39, 0.30).
-//! - half-sine L = 4.5 mm, 0.3 mm (off the length nodes) at 16/120, seeds 11, 12:
-//!   detected; best match a 9 mm rectangle (D 0.37, 0.41); length 5.3 [1, 10] mm;
-//!   depth saturated. On the node L = 5 mm the band is [4.5, 8.5] and [4.5, 5.5] mm.
-//! - the same defect at 14 rad/s, 110 Hz (interpolated): detected, match quality
-//!   0.43 / 0.35, length [1, 10] mm (the interpolation error widens the band).
-//! - shape is not resolved by one window: the best shape is right in 3 of 10 cases of
-//!   `explore` below.
+//! Measured with the order-line model (Matcher defaults), 2026-12-14:
+//! - healthy at 16 rad/s, 120 Hz, seeds 7 and 8: healthy (χ² against the healthy entry
+//!   18.4 and 16.0 on 15 components, detection threshold 37.7; match quality 0.24, 0.38).
+//! - half-sine L = 4.5 mm, 0.3 mm deep (off the length nodes) at 16/120, seed 11:
+//!   detected, length 4.5 [4.3, 4.9] mm, depth saturated (at least 2.4 µm); best shape
+//!   rectangle with a share of 0.41: a defect deeper than the saturation depth does not
+//!   show its shape (the note and README quote the `feeddiag eval` figures).
+//! - the generic feature distance (libraries without order features) measured before:
+//!   detected defects at 30 dB, length interval 1–10 mm off the nodes.
 
 use std::path::Path;
 

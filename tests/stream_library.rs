@@ -185,38 +185,10 @@ fn json_lines(out: &Output) -> Vec<Value> {
         .collect()
 }
 
-/// `a` and `b` are the same JSON, numbers to within 1e-9 relative (integers exactly).
-///
-/// Across processes, not bit for bit: `Matcher::new` sums its replicate and between-class
-/// variances over `HashMap` iteration order, which is seeded per process, so the feature
-/// weights (and every distance after them) can differ in the last bits from one run of
-/// `feeddiag` to the next. Within one process the output is exact (see
-/// `library_stream_does_not_depend_on_chunking`). Once the matcher iterates in a fixed
-/// order, this can become `assert_eq!`.
+/// `a` and `b` are the same JSON, exactly: the matcher iterates its maps in a fixed
+/// order (BTreeMap), so its output is the same bytes from one process to the next.
 fn assert_close(a: &Value, b: &Value, at: &str) {
-    match (a, b) {
-        (Value::Number(x), Value::Number(y)) if !(x.is_u64() && y.is_u64()) => {
-            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
-            assert!(
-                x == y || (x - y).abs() <= 1e-9 * x.abs().max(y.abs()),
-                "{at}: {x} vs {y}"
-            );
-        }
-        (Value::Array(x), Value::Array(y)) => {
-            assert_eq!(x.len(), y.len(), "{at}: lengths");
-            for (k, (x, y)) in x.iter().zip(y).enumerate() {
-                assert_close(x, y, &format!("{at}[{k}]"));
-            }
-        }
-        (Value::Object(x), Value::Object(y)) => {
-            let keys = |o: &serde_json::Map<String, Value>| o.keys().cloned().collect::<Vec<_>>();
-            assert_eq!(keys(x), keys(y), "{at}: keys");
-            for (k, v) in x {
-                assert_close(v, &y[k], &format!("{at}.{k}"));
-            }
-        }
-        _ => assert_eq!(a, b, "{at}"),
-    }
+    assert_eq!(a, b, "{at}");
 }
 
 /// The summary without what names the source.

@@ -1703,7 +1703,6 @@ impl Matcher {
         shapes.dedup();
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
         let mut points: Vec<SearchPoint> = Vec::new();
-        let mut y = vec![0.0; n];
         for &shape in &shapes {
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
@@ -1735,17 +1734,24 @@ impl Matcher {
                     };
                     let cs = [c00, c10, c01, c11];
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
-                    let mix = |f: &dyn Fn(&ClassAt) -> f64| -> f64 {
-                        cs.iter().zip(&w).map(|(c, w)| w * f(c)).sum()
-                    };
-                    for (j, yj) in y.iter_mut().enumerate() {
-                        *yj = mix(&|c| c.y[j]);
-                    }
-                    let v = mix(&|c| c.v);
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
-                    let dd = d2(&y, &|j| {
-                        vq + v + mix(&|c| c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j])
-                    });
+                    // The bilinear mix of the corners, inline (the hot loop of the search).
+                    let v = vq + cs.iter().zip(&w).map(|(c, w)| w * c.v).sum::<f64>();
+                    let mut dd = 0.0;
+                    for j in 0..n {
+                        if !mask[j] {
+                            continue;
+                        }
+                        let (mut yj, mut var) = (0.0, v);
+                        for (c, &wc) in cs.iter().zip(&w) {
+                            yj += wc * c.y[j];
+                            var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
+                        }
+                        let d = yq[j] - yj;
+                        if d.is_finite() {
+                            dd += d * d / var.max(f64::MIN_POSITIVE);
+                        }
+                    }
                     let length_mm = if nl > 1 {
                         self.lengths[li] + t * (self.lengths[li + 1] - self.lengths[li])
                     } else {
