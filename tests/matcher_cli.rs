@@ -81,3 +81,54 @@ fn csv_with_operating_point_flags() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("defect") && out.contains("warning"), "{out}");
 }
+
+/// The same record in millimetres (1000 times the library's metres) is not diagnosed:
+/// its level is far off the machine's at that operating point, so the library answers
+/// "no good match" (exit 0, a result), and a NaN sample is refused naming the file.
+#[test]
+fn wrong_units_are_no_match_and_nan_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = csv(dir.path());
+    let text = std::fs::read_to_string(&f).unwrap();
+    let mut mm = String::from("x\n");
+    for l in text.lines().skip(1) {
+        let x: f64 = l.parse().unwrap();
+        writeln!(mm, "{:e}", x * 1e3).unwrap();
+    }
+    let p = dir.path().join("x_mm.csv");
+    std::fs::write(&p, mm).unwrap();
+    let args = [
+        "diagnose",
+        p.to_str().unwrap(),
+        "--fs",
+        "10000",
+        "--library",
+        LIB,
+        "--speed",
+        "16",
+        "--freq",
+        "120",
+        "--force",
+        "50",
+        "--quantity",
+        "displacement",
+        "--json",
+    ];
+    let (code, out, err) = feeddiag(&args);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["no_match"], true, "{}", v["statistic"]);
+    assert_eq!(v["match_quality"], 0.0);
+    let ratio = v["statistic"]["level_ratio"].as_f64().unwrap();
+    assert!((900.0..1100.0).contains(&ratio), "{ratio}");
+
+    let mut bad = text.clone();
+    bad = bad.replacen('\n', "\nNaN\n", 2);
+    let q = dir.path().join("nan.csv");
+    std::fs::write(&q, bad).unwrap();
+    let mut a = args.to_vec();
+    a[1] = q.to_str().unwrap();
+    let (code, out, err) = feeddiag(&a);
+    assert_eq!(code, 2, "{out} {err}");
+    assert!(err.contains("nan.csv"), "{err}");
+}

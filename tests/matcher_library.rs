@@ -227,3 +227,73 @@ fn explore() {
         }
     }
 }
+
+/// A library without the order features (grids from before them, or built without
+/// `orders`) is matched by the generic feature distance: it still detects a deep defect
+/// and calls the healthy record healthy, and reports no order statistic.
+#[test]
+fn library_without_order_features_uses_the_generic_distance() {
+    use feeddiag::library::{build_library, BuildOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let machine = Path::new(env!("CARGO_MANIFEST_DIR")).join("signatures/liu2023/machine.toml");
+    std::fs::copy(machine, dir.path().join("machine.toml")).unwrap();
+    let text = r#"
+machine = "machine.toml"
+[simulation]
+settle_s = 0.2
+duration_s = 0.5
+sample_rate_hz = 5000
+quantity = "displacement"
+rtol = 1e-5
+[defects]
+shapes = ["none", "rectangle"]
+depths_mm = [0.001, 0.01, 0.3, 1.0]
+lengths_mm = [3.0, 6.0]
+widths_mm = 3.0
+[operating]
+speeds_rad_s = 16.0
+excitations_hz = 120.0
+forces_n = 50.0
+[noise]
+snr_db = 30
+seed = 7
+"#;
+    let grid_path = dir.path().join("grid.toml");
+    std::fs::write(&grid_path, text).unwrap();
+    let grid = Grid::load(&grid_path).unwrap();
+    let out = dir.path().join("lib.jsonl");
+    build_library(&grid, &out, &BuildOptions::default(), &|_, _| {}).unwrap();
+    let lib = SignatureLibrary::load(&out).unwrap();
+    assert!(!lib.schema().names.iter().any(|n| n.starts_with("ord_")));
+    let mut m = Matcher::new(&lib).unwrap();
+    let at = |node: DefectNode, seed: u64| {
+        let problem = grid.problem(&node, 16.0, 120.0, 50.0);
+        let traj = simulate(&problem, &grid.simulation_spec()).unwrap();
+        let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
+        feeddiag::noise::add_noise(&mut rec.samples, 30.0, seed);
+        rec
+    };
+    let deep = at(
+        DefectNode {
+            shape: DefectShape::Rectangle,
+            depth_mm: 0.5,
+            length_mm: 6.0,
+            width_mm: 3.0,
+        },
+        101,
+    );
+    let e = m.estimate_record_at(&deep, &op(16.0, 120.0)).unwrap();
+    assert!(e.statistic.is_none(), "{e:?}");
+    assert!(e.defect, "{e:?}");
+    let healthy = at(
+        DefectNode {
+            shape: DefectShape::None,
+            depth_mm: 0.0,
+            length_mm: 0.0,
+            width_mm: 0.0,
+        },
+        102,
+    );
+    let e = m.estimate_record_at(&healthy, &op(16.0, 120.0)).unwrap();
+    assert!(!e.defect, "{e:?}");
+}
