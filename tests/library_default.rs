@@ -28,7 +28,7 @@ fn shipped_library_matches_its_grid_and_machine() {
     );
     assert_eq!(lib.header().machine, Machine::liu2023());
     assert_eq!(lib.len(), grid.point_count());
-    assert!(lib.size_bytes() < 5_000_000, "{} bytes", lib.size_bytes());
+    assert!(lib.size_bytes() < 8_000_000, "{} bytes", lib.size_bytes());
     assert_eq!(lib.header().sample_rate_hz, 10_000.0);
 
     // The paper's operating point (16 rad/s, 50 N at 120 Hz, x of Eq 33) with no defect
@@ -73,7 +73,7 @@ fn rebuilding_a_slice_reproduces_the_entries_exactly() {
     let grid = Grid::load(&dir().join("grid.toml")).unwrap();
     let ns = grid.speeds_rad_s.len();
     // At 16 rad/s (speed 1): healthy, and one node of each shape.
-    let cells: Vec<usize> = [0, 1 + 34, 71 + 9, 141 + 60]
+    let cells: Vec<usize> = [0, 1 + 34, 101 + 9, 201 + 60]
         .iter()
         .map(|d| d * ns + 1)
         .collect();

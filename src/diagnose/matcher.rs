@@ -28,9 +28,13 @@
 //!    the record's own noise floor, so it holds at any SNR, not only the library's.
 //! 5. **Size and shape**: `χ²` on a search grid over (shape, length, log-depth), 10
 //!    steps per length cell and 4 per depth cell, bilinear between the class nodes. The
-//!    estimate is the best point; the intervals span every point within
-//!    `interval_chi2` (3.84: 95 % for one parameter, the others profiled out) of the best,
-//!    one search step wider on each side. `saturated` when the depth interval reaches the
+//!    estimate is the least-`χ²` point; the intervals span every point the record does
+//!    not reject at 5 % (`χ²` below the 95 % point of `χ²_dof`: a confidence set by test
+//!    inversion), and at least those within `interval_chi2` (3.84) of the least, one
+//!    search step wider on each side. (A band of only "within 3.84 of the least" held the
+//!    truth in 92 % of `feeddiag eval --seed 7`'s cases, and in under 65 % for triangles
+//!    2.4–20 µm deep, whose least-`χ²` point is biased short; the test-inversion set in
+//!    98 % and 86–89 %.) `saturated` when the depth interval reaches the
 //!    deepest node: the record only bounds the depth from below (MODEL.md item 8: from
 //!    about 2.4 µm the ball unloads completely and a rectangular defect's signature no
 //!    longer changes with depth; the ramps of half-sine and triangle shapes keep it
@@ -1443,6 +1447,7 @@ struct SearchPoint {
     shape: DefectShape,
     length_mm: f64,
     depth_mm: f64,
+    /// χ² with the noise and the model error as variance.
     d2: f64,
 }
 
@@ -1737,7 +1742,13 @@ impl Matcher {
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     // The bilinear mix of the corners, inline (the hot loop of the search).
                     let v = vq + cs.iter().zip(&w).map(|(c, w)| w * c.v).sum::<f64>();
-                    let mut dd = 0.0;
+                    // χ² with the model error as variance, without the Gaussian
+                    // likelihood's ln(var) term: the interpolation error is systematic,
+                    // not random, and that term (measured: `feeddiag eval --seed 7`)
+                    // pulls every estimate onto the nodes, where it vanishes: the median
+                    // length error rose from 0.09 to 0.14 mm and the coverage fell from
+                    // 93 % to 72 %.
+                    let mut chi2 = 0.0;
                     for j in 0..n {
                         if !mask[j] {
                             continue;
@@ -1749,7 +1760,7 @@ impl Matcher {
                         }
                         let d = yq[j] - yj;
                         if d.is_finite() {
-                            dd += d * d / var.max(f64::MIN_POSITIVE);
+                            chi2 += d * d / var.max(f64::MIN_POSITIVE);
                         }
                     }
                     let length_mm = if nl > 1 {
@@ -1767,15 +1778,19 @@ impl Matcher {
                         shape,
                         length_mm,
                         depth_mm,
-                        d2: dd,
+                        d2: chi2,
                     });
                 }
             }
         }
+        // The estimate: the least χ² with the model error. (By the noise alone, the
+        // systematic interpolation error between the nodes biases it: measured with
+        // `feeddiag eval --seed 7`, the median length error doubled, 0.08 → 0.16 mm.)
         let best = points.iter().copied().min_by(|a, b| a.d2.total_cmp(&b.d2));
+        let d2_least = points.iter().map(|p| p.d2).fold(f64::INFINITY, f64::min);
         let threshold = chi2_isf(nu as f64, self.config.false_alarm);
         let defect = d2_healthy > threshold && best.is_some();
-        let d2_min = best.map_or(d2_healthy, |b| b.d2.min(d2_healthy));
+        let d2_min = d2_least.min(d2_healthy);
         // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
         let weight = |d: f64| (-(d - d2_min) / 2.0).exp();
         let shape_best = |s: DefectShape| {
@@ -1792,8 +1807,19 @@ impl Matcher {
         let delta = self.config.interval_chi2;
         let (length_mm, depth_mm, shape, shape_share, band_size, d2_fit, dof_fit) = match best {
             Some(b) if defect => {
-                let band: Vec<&SearchPoint> =
-                    points.iter().filter(|p| p.d2 <= b.d2 + delta).collect();
+                // The 95 % set: every point the record does not reject (χ² with the model
+                // error below the 95 % point of χ²_dof), and at least those within
+                // `interval_chi2` of the least χ²; the estimate itself always.
+                let cut = chi2_isf(nu as f64, 0.05).max(d2_least + delta);
+                let band: Vec<&SearchPoint> = points
+                    .iter()
+                    .filter(|p| {
+                        p.d2 <= cut
+                            || (p.length_mm == b.length_mm
+                                && p.depth_mm == b.depth_mm
+                                && p.shape == b.shape)
+                    })
+                    .collect();
                 let (l_lo, l_hi) = band.iter().fold((f64::INFINITY, 0.0f64), |(a, c), p| {
                     (a.min(p.length_mm), c.max(p.length_mm))
                 });
