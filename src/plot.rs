@@ -57,7 +57,7 @@ pub struct HeatMap {
     pub xs: Vec<f64>,
     /// Cell centres along y.
     pub ys: Vec<f64>,
-    /// values[iy][ix]; coloured on a log scale.
+    /// `values[iy][ix]`; coloured on a log scale.
     pub values: Vec<Vec<f64>>,
     /// Colour-bar description with unit.
     pub value_label: String,

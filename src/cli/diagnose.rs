@@ -40,7 +40,7 @@ use crate::diagnose::bearing::DiagnosisConfig;
 use crate::diagnose::matcher::Estimate;
 use crate::diagnose::plot::envelope_svg;
 use crate::diagnose::stream::{
-    BearingEstimator, StreamingDiagnoser, WindowEstimator, WindowReport,
+    BearingEstimator, StreamingDiagnoser, WindowEstimate, WindowEstimator, WindowReport,
 };
 use crate::io::mcap_write::meta_map;
 use crate::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
@@ -435,8 +435,10 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
             "nearest": e.nearest,
             "statistic": e.statistic,
             "estimate_basis": basis,
-            "verdict": summary.running.class,
-            "confidence": summary.running.confidence,
+            // The verdict of the estimate above (`healthy`, a shape or `no_match`); the
+            // windows' vote is in `summary`.
+            "verdict": e.class(),
+            "confidence": e.confidence(),
             "representative_window": rep.window,
             "windows": windows,
             "window_count": summary.running.windows,

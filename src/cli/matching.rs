@@ -79,6 +79,28 @@ pub(crate) fn library_diagnoser(
     let freq = positive("--freq", req.freq)?.or(meta.excitation.as_ref().map(|e| e.frequency_hz));
     let force = positive("--force", req.force)?.or(meta.excitation.as_ref().map(|e| e.force_n));
     let mut warnings = meta.warnings.clone();
+    // A flag that contradicts the file's own metadata: the order lines sit at multiples
+    // of BPFO, so a speed off by a few tenths of a per cent moves the higher orders off
+    // their lines and the diagnosis is wrong, not just less sure.
+    let differs = |a: f64, b: f64, tol: f64| (a - b).abs() > tol * b.abs();
+    if let (Some(given), Some(file)) = (req.speed.shaft_hz()?, meta.shaft_speed_hz) {
+        if differs(given, file, 0.002) {
+            warnings.push(format!(
+                "'{source}': the speed given ({:.4} rad/s) differs from the file's metadata ({:.4} rad/s) by {:.1} %; the library diagnosis needs the speed to about 0.2 %",
+                given * 2.0 * std::f64::consts::PI,
+                file * 2.0 * std::f64::consts::PI,
+                100.0 * (given / file - 1.0)
+            ));
+        }
+    }
+    if let (Some(given), Some(e)) = (req.freq, meta.excitation.as_ref()) {
+        if differs(given, e.frequency_hz, 1e-3) {
+            warnings.push(format!(
+                "'{source}': --freq {given} Hz differs from the file's metadata ({} Hz)",
+                e.frequency_hz
+            ));
+        }
+    }
     let quantity = match (req.quantity, &meta.units) {
         (Some(q), _) => q,
         (None, Units::Metre) => Quantity::Displacement,

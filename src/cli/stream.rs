@@ -337,7 +337,7 @@ pub const DIAGNOSIS_SCHEMA_NAME: &str = "feeddiag.WindowDiagnosis";
 /// Schema name of the MCAP `/diagnosis/summary` message.
 pub const SUMMARY_SCHEMA_NAME: &str = "feeddiag.DiagnosisSummary";
 
-/// The JSON schema of a window message (see [`window_json`]).
+/// The JSON schema of a window message (see `window_json`).
 pub fn diagnosis_schema() -> Value {
     let num = json!({"type": "number"});
     let int = json!({"type": "integer"});
@@ -368,7 +368,7 @@ pub fn diagnosis_schema() -> Value {
     })
 }
 
-/// The JSON schema of the summary message (see [`summary_json`]).
+/// The JSON schema of the summary message (see `summary_json`).
 pub fn summary_schema() -> Value {
     json!({
         "title": SUMMARY_SCHEMA_NAME,

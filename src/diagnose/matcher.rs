@@ -920,7 +920,7 @@ impl Matcher {
             let vq = v / k / k;
             if !vq.is_finite() {
                 return Err(MatchError::Library(
-                    "the record's features lack the order-line noise floor".into(),
+                    "the window's order-line noise floor is not finite: a sample too large to square (near 1e308), or features without `ord_bpfo_noise`".into(),
                 ));
             }
             return self.estimate_orders(om, &y, vq, (rms / k).sqrt(), op);

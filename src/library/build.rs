@@ -274,7 +274,7 @@ fn sweep_failure(grid: &Grid, cell: usize, message: String) -> LibraryError {
 
 /// The resonances of cell `cell`: its up-sweep over the grid's band, typed against the
 /// healthy curve at its speed (`healthy`, from [`healthy_curves`]) exactly as
-/// [`crate::response::study`] types them; empty when the grid has no `[resonances]`.
+/// [`crate::response::study()`] types them; empty when the grid has no `[resonances]`.
 ///
 /// # Errors
 /// [`LibraryError::Point`] (naming the cell's first point) when the sweep fails or the

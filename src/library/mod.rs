@@ -8,7 +8,7 @@
 //! - [`shard`]: `K/N` parts of a grid;
 //! - [`journal`]: the append-only, self-checking record of finished cells that makes a
 //!   build resumable after SIGKILL;
-//! - [`format`]: the library file (JSON Lines: a header, then one entry per grid point)
+//! - [`format`](mod@format): the library file (JSON Lines: a header, then one entry per grid point)
 //!   and [`SignatureLibrary`], the reader that issue 6's matcher uses;
 //! - [`merge`]: shards joined into one library.
 //!
