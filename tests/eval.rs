@@ -128,6 +128,19 @@ fn writes_the_plot_and_refuses_bad_settings() {
         (vec!["--windows", "0"], "windows"),
         (vec!["--threads", "0"], "--threads"),
         (vec!["--cases", "0", "--healthy", "0"], "no cases"),
+        (
+            vec![
+                "--snr",
+                "-5",
+                "--cases",
+                "1",
+                "--healthy",
+                "0",
+                "--windows",
+                "0",
+            ],
+            "--windows",
+        ),
         (vec!["--snr", "nan"], "snr"),
     ] {
         let mut a = vec!["eval", "--library", LIB];

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 
 use super::common::print_json;
-use crate::diagnose::eval::{EvalReport, EvalSpec, Evaluation, OperatingDraw};
+use crate::diagnose::eval::{EvalError, EvalReport, EvalSpec, Evaluation, OperatingDraw};
 use crate::library::SignatureLibrary;
 
 /// Score the library matcher on random simulated cases.
@@ -25,7 +25,12 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Measurement noise: signal-to-noise ratio, dB.
-    #[arg(long = "snr", value_name = "DB", default_value_t = 20.0)]
+    #[arg(
+        long = "snr",
+        value_name = "DB",
+        default_value_t = 20.0,
+        allow_negative_numbers = true
+    )]
     pub snr_db: f64,
     /// Operating points: random (between the grid's nodes) or nodes.
     #[arg(long, default_value = "random", value_parser = ["random", "nodes"])]
@@ -70,8 +75,11 @@ pub fn run(a: &Args) -> Result<()> {
         windows: a.windows,
         min_drop_mm: a.min_drop_mm,
     };
-    let eval = Evaluation::new(&library, spec)
-        .with_context(|| format!("library '{}'", a.library.display()))?;
+    let eval = Evaluation::new(&library, spec).map_err(|e| match e {
+        // A setting's own message names it (--windows, --cases, --snr).
+        EvalError::Spec(m) => anyhow::anyhow!("--{m}"),
+        e => anyhow::anyhow!("library '{}': {e}", a.library.display()),
+    })?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()

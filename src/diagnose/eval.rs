@@ -270,7 +270,7 @@ impl Evaluation {
         }
         if spec.cases + spec.healthy == 0 {
             return Err(EvalError::Spec(
-                "no cases: expected --cases or --healthy > 0".into(),
+                "cases 0 and --healthy 0: no cases; expected at least one of either".into(),
             ));
         }
         if !spec.snr_db.is_finite() {
@@ -282,7 +282,9 @@ impl Evaluation {
         let header = library.header();
         let grid = Grid::new(header.grid.clone(), header.machine.clone())?;
         if !grid.defects.iter().any(|d| d.shape != DefectShape::None) {
-            return Err(EvalError::Spec("the library holds no defect".into()));
+            return Err(EvalError::Spec(
+                "library: the library holds no defect to evaluate".into(),
+            ));
         }
         let matcher =
             Matcher::new(library).map_err(|source| EvalError::Match { index: 0, source })?;
