@@ -1289,8 +1289,8 @@ impl WindowEstimator for Matcher {
 
     /// The windows so far matched together (order-line model only): the mean of their
     /// components, with the noise variance of one window divided by
-    /// `independent_windows`; the model error does not shrink, so the intervals tighten
-    /// down to it and no further.
+    /// `independent_windows`; the model error does not shrink, so once it dominates
+    /// (at 20 dB, from the first window) the intervals no longer narrow.
     fn combined(&self, independent_windows: f64) -> Option<Estimate> {
         let (om, r) = (self.orders.as_ref()?, self.running.as_ref()?);
         if r.windows == 0 {
