@@ -72,34 +72,23 @@ fn meets_the_acceptance_figures_off_the_grid_at_20_db() {
 
 #[test]
 fn report_does_not_depend_on_the_thread_count() {
-    let (c1, one, e1) = feeddiag(&[
-        "eval",
-        "--library",
-        LIB,
-        "--cases",
-        "8",
-        "--healthy",
-        "4",
-        "--seed",
-        "5",
-        "--json",
-        "--threads",
-        "1",
-    ]);
-    let (c2, two, e2) = feeddiag(&[
-        "eval",
-        "--library",
-        LIB,
-        "--cases",
-        "8",
-        "--healthy",
-        "4",
-        "--seed",
-        "5",
-        "--json",
-        "--threads",
-        "2",
-    ]);
+    let run = |threads: &str| {
+        feeddiag(&[
+            "eval",
+            "--library",
+            LIB,
+            "--cases",
+            "8",
+            "--healthy",
+            "4",
+            "--seed",
+            "5",
+            "--json",
+            "--threads",
+            threads,
+        ])
+    };
+    let ((c1, one, e1), (c2, two, e2)) = (run("1"), run("2"));
     assert_eq!((c1, c2), (0, 0), "{e1} {e2}");
     assert_eq!(one, two);
 }

@@ -237,19 +237,6 @@ fn pick<T: Copy>(g: &mut Gaussian, v: &[T]) -> T {
     v[k]
 }
 
-fn wilson_upper(k: usize, n: usize) -> f64 {
-    if n == 0 {
-        return 1.0;
-    }
-    let z = 1.959_963_984_540_054_f64;
-    let (k, n) = (k as f64, n as f64);
-    let p = k / n;
-    let z2n = z * z / n;
-    let centre = (p + z2n / 2.0) / (1.0 + z2n);
-    let half = z * (p * (1.0 - p) / n + z2n / (4.0 * n)).sqrt() / (1.0 + z2n);
-    (centre + half).min(1.0)
-}
-
 /// The evaluation of a library: its grid, and the cases.
 #[derive(Debug)]
 pub struct Evaluation {
@@ -504,7 +491,8 @@ impl Evaluation {
             detection_cases: big.len(),
             detection_rate_all: rate(&defects),
             false_alarm_rate: rate(&healthy),
-            false_alarm_upper95: wilson_upper(false_alarms, healthy.len()),
+            false_alarm_upper95: super::stream::wilson(false_alarms as u64, healthy.len() as u64)
+                [1],
             length_error_mm: ErrorStats::of(
                 detected
                     .iter()

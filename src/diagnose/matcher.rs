@@ -236,6 +236,15 @@ pub struct Interval {
     pub high: f64,
 }
 
+impl Interval {
+    /// No size: a healthy estimate's.
+    pub const NONE: Interval = Interval {
+        estimate: 0.0,
+        low: 0.0,
+        high: 0.0,
+    };
+}
+
 /// Depth with its interval; `saturated`: the matching depths reach beyond
 /// [`SATURATION_DEPTH_MM`], so the depth is only known to be at least `low`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -248,6 +257,16 @@ pub struct DepthInterval {
     pub high: f64,
     /// Deeper than the depth where the drop saturates.
     pub saturated: bool,
+}
+
+impl DepthInterval {
+    /// No depth: a healthy estimate's.
+    pub const NONE: DepthInterval = DepthInterval {
+        estimate: 0.0,
+        low: 0.0,
+        high: 0.0,
+        saturated: false,
+    };
 }
 
 /// One library entry as evidence.
@@ -718,6 +737,9 @@ impl Matcher {
             me.reference_distance = me.replicate_d2.sqrt();
         }
         if let Some(mut om) = OrderModel::new(library) {
+            om.grid = me.class_grid();
+            om.shapes = om.grid.keys().map(|k| k.0).collect();
+            om.shapes.dedup();
             om.r2 = me.order_residuals(&om);
             om.loo = me.order_loo(&om);
             me.orders = Some(om);
@@ -901,29 +923,18 @@ impl Matcher {
             self.check_operating_point(op)?;
             // The mean of the windows' components; its noise variance is the mean of
             // theirs over the number of windows.
-            let n = om.len();
-            let (mut y, mut count, mut v, mut rms) = (vec![0.0; n], vec![0usize; n], 0.0, 0.0);
+            let mut sums = RunningSums::new(om.len(), *op);
             for w in windows {
-                for (j, x) in order_components(&om.names, w).into_iter().enumerate() {
-                    if x.is_finite() {
-                        y[j] += x;
-                        count[j] += 1;
-                    }
-                }
-                v += w.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
-                rms += w.get("rms").unwrap_or(f64::NAN).powi(2);
+                sums.add(om, w);
             }
-            for (yj, &c) in y.iter_mut().zip(&count) {
-                *yj = if c > 0 { *yj / c as f64 } else { f64::NAN };
-            }
-            let k = windows.len() as f64;
-            let vq = v / k / k;
+            let (y, v, rms) = sums.mean();
+            let vq = v / windows.len() as f64;
             if !vq.is_finite() {
                 return Err(MatchError::Library(
                     "the window's order-line noise floor is not finite: a sample too large to square (near 1e308), or features without `ord_bpfo_noise`".into(),
                 ));
             }
-            return self.estimate_orders(om, &y, vq, (rms / k).sqrt(), op);
+            return self.estimate_orders(om, &y, vq, rms, op);
         }
         let m = self.used.len();
         let (mut sum, mut count) = (vec![0.0; m], vec![0usize; m]);
@@ -1088,19 +1099,7 @@ impl Matcher {
                 },
             )
         } else {
-            (
-                Interval {
-                    estimate: 0.0,
-                    low: 0.0,
-                    high: 0.0,
-                },
-                DepthInterval {
-                    estimate: 0.0,
-                    low: 0.0,
-                    high: 0.0,
-                    saturated: false,
-                },
-            )
+            (Interval::NONE, DepthInterval::NONE)
         };
         let best_distance = best.2.sqrt();
         let nearest = cands
@@ -1218,33 +1217,17 @@ impl Matcher {
         let Some(om) = &self.orders else {
             return;
         };
-        let n = om.len();
-        let r = self.running.get_or_insert_with(|| RunningSums {
-            y: vec![0.0; n],
-            count: vec![0; n],
-            v: 0.0,
-            rms2: 0.0,
-            windows: 0,
-            op,
-        });
-        for (j, x) in order_components(&om.names, features)
-            .into_iter()
-            .enumerate()
-        {
-            if x.is_finite() {
-                r.y[j] += x;
-                r.count[j] += 1;
-            }
-        }
-        r.v += features.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
-        r.rms2 += features.get("rms").unwrap_or(f64::NAN).powi(2);
-        r.windows += 1;
+        let r = self
+            .running
+            .get_or_insert_with(|| RunningSums::new(om.len(), op));
+        r.add(om, features);
         r.op = op;
     }
 }
 
-/// Running sums of the windows' order components, for the combined estimate: bounded
-/// memory whatever the stream's length.
+/// Sums of windows' order components, their noise variances and mean squares: the mean
+/// of several windows ([`Matcher::estimate_features_mean`]) and the running estimate of
+/// a stream ([`WindowEstimator::combined`]), in bounded memory whatever its length.
 #[derive(Debug, Clone)]
 struct RunningSums {
     y: Vec<f64>,
@@ -1253,6 +1236,48 @@ struct RunningSums {
     rms2: f64,
     windows: usize,
     op: OperatingPoint,
+}
+
+impl RunningSums {
+    fn new(components: usize, op: OperatingPoint) -> Self {
+        RunningSums {
+            y: vec![0.0; components],
+            count: vec![0; components],
+            v: 0.0,
+            rms2: 0.0,
+            windows: 0,
+            op,
+        }
+    }
+
+    /// Add one window's features.
+    fn add(&mut self, om: &OrderModel, features: &FeatureVector) {
+        for (j, x) in order_components(&om.names, features)
+            .into_iter()
+            .enumerate()
+        {
+            if x.is_finite() {
+                self.y[j] += x;
+                self.count[j] += 1;
+            }
+        }
+        self.v += features.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
+        self.rms2 += features.get("rms").unwrap_or(f64::NAN).powi(2);
+        self.windows += 1;
+    }
+
+    /// The mean components (`NaN` where no window had one), the mean noise variance of
+    /// one window's component, and the RMS over the windows.
+    fn mean(&self) -> (Vec<f64>, f64, f64) {
+        let k = self.windows as f64;
+        let y = self
+            .y
+            .iter()
+            .zip(&self.count)
+            .map(|(&s, &c)| if c > 0 { s / c as f64 } else { f64::NAN })
+            .collect();
+        (y, self.v / k, (self.rms2 / k).sqrt())
+    }
 }
 
 /// The bounds of the cell around node `x` on `axis`: halfway (geometric mean if `log`)
@@ -1296,18 +1321,12 @@ impl WindowEstimator for Matcher {
         if r.windows == 0 {
             return None;
         }
-        let k = r.windows as f64;
-        let y: Vec<f64> =
-            r.y.iter()
-                .zip(&r.count)
-                .map(|(&s, &c)| if c > 0 { s / c as f64 } else { f64::NAN })
-                .collect();
-        let vq = r.v / k / independent_windows.max(1.0);
+        let (y, v, rms) = r.mean();
+        let vq = v / independent_windows.max(1.0);
         if !vq.is_finite() {
             return None;
         }
-        self.estimate_orders(om, &y, vq, (r.rms2 / k).sqrt(), &r.op)
-            .ok()
+        self.estimate_orders(om, &y, vq, rms, &r.op).ok()
     }
 
     /// The library's entries are windows of one length: a stream shorter than that
@@ -1347,6 +1366,10 @@ struct OrderModel {
     /// Per axis, entry and component: the leave-one-node-out squared residual
     /// ([`Matcher::order_residuals`]).
     r2: [Vec<Vec<f64>>; 4],
+    /// (shape, depth node, length node) → class, for the search.
+    grid: BTreeMap<(DefectShape, usize, usize), usize>,
+    /// The defect shapes of the grid, in order.
+    shapes: Vec<DefectShape>,
 }
 
 /// Axis of an interpolation-error estimate.
@@ -1419,6 +1442,8 @@ impl OrderModel {
             rms,
             loo: [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
             r2: std::array::from_fn(|_| Vec::new()),
+            grid: BTreeMap::new(),
+            shapes: Vec::new(),
         })
     }
 
@@ -1461,7 +1486,7 @@ impl Matcher {
         let n = om.len();
         let e = om.y.len();
         let mut r2: [Vec<Vec<f64>>; 4] = std::array::from_fn(|_| vec![vec![f64::NAN; n]; e]);
-        let grid = self.class_grid();
+        let grid = &om.grid;
         // The entry of the neighbour `k` on `axis` of entry (c, s, x, f).
         let neighbour =
             |axis: Axis, c: usize, s: usize, x: usize, f: usize, k: usize| -> Option<usize> {
@@ -1694,21 +1719,13 @@ impl Matcher {
         let level_ratio = healthy.map_or(f64::NAN, |h| rms_q / h.rms);
 
         // The (shape, length, depth) search over the bilinear interpolation of the nodes.
-        let grid = self.class_grid();
+        let (grid, shapes) = (&om.grid, &om.shapes);
         let (nl, nd) = (self.lengths.len(), self.depths.len());
         const LENGTH_STEPS: usize = 10;
         const DEPTH_STEPS: usize = 4;
-        let mut shapes: Vec<DefectShape> = self
-            .classes
-            .iter()
-            .map(|c| c.shape)
-            .filter(|s| *s != DefectShape::None)
-            .collect();
-        shapes.sort_by_key(|s| *s as u8);
-        shapes.dedup();
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
         let mut points: Vec<SearchPoint> = Vec::new();
-        for &shape in &shapes {
+        for &shape in shapes {
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
                     (
@@ -1869,17 +1886,8 @@ impl Matcher {
                 )
             }
             _ => (
-                Interval {
-                    estimate: 0.0,
-                    low: 0.0,
-                    high: 0.0,
-                },
-                DepthInterval {
-                    estimate: 0.0,
-                    low: 0.0,
-                    high: 0.0,
-                    saturated: false,
-                },
+                Interval::NONE,
+                DepthInterval::NONE,
                 "none",
                 healthy_share,
                 1,

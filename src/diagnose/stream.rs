@@ -773,7 +773,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
 }
 
 /// 95 % Wilson score interval of `k` successes in `n` trials.
-fn wilson(k: u64, n: u64) -> [f64; 2] {
+pub(crate) fn wilson(k: u64, n: u64) -> [f64; 2] {
     if n == 0 {
         return [0.0, 1.0];
     }
