@@ -1,5 +1,10 @@
-//! `feeddiag` binary: everything lives in the library; see [`feeddiag::cli`].
+//! `feeddiag` binary: a thin layer of clap commands over the engine crate
+//! (`crates/feeddiag`, the library `feeddiag`); see [`cli`].
+
+#![forbid(unsafe_code)]
+
+mod cli;
 
 fn main() -> std::process::ExitCode {
-    feeddiag::cli::main()
+    cli::main()
 }

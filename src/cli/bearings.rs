@@ -4,8 +4,8 @@
 use anyhow::{bail, Result};
 use serde::Serialize;
 
-use crate::machine::catalogue::{catalogue, lookup, names};
-use crate::machine::geometry::BearingGeometry;
+use feeddiag::machine::catalogue::{catalogue, lookup, names};
+use feeddiag::machine::geometry::BearingGeometry;
 
 /// List the bearings of the catalogue with their geometry and defect-frequency multiples.
 #[derive(Debug, clap::Args)]

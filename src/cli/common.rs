@@ -4,11 +4,11 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 
-use crate::defect::{Defect, Race, Row, Shape};
-use crate::machine::Machine;
-use crate::model::{OperatingPoint, Problem};
-use crate::simulate::{Quantity, SimulationSpec};
-use crate::solve::Method;
+use feeddiag::defect::{Defect, Race, Row, Shape};
+use feeddiag::machine::Machine;
+use feeddiag::model::{OperatingPoint, Problem};
+use feeddiag::simulate::{Quantity, SimulationSpec};
+use feeddiag::solve::Method;
 
 /// The machine and where it stands.
 #[derive(Debug, Clone, clap::Args)]

@@ -11,8 +11,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::input::InputArgs;
-use crate::io::mcap::read_mcap_salvage;
-use crate::io::{read_record, write_record, Format};
+use feeddiag::io::mcap::read_mcap_salvage;
+use feeddiag::io::{read_record, write_record, Format};
 
 /// Arguments of `feeddiag convert`.
 #[derive(Debug, Clone, clap::Args)]

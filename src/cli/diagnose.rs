@@ -1,15 +1,15 @@
 //! `feeddiag diagnose FILE --bearing NAME`: which fault, if any, a recording shows.
 //!
 //! Without a signature library this is the envelope-analysis diagnosis of
-//! [`crate::diagnose::bearing`], run through the streaming diagnoser
-//! ([`crate::diagnose::stream`]) over the whole file: one estimate per analysis window
+//! [`feeddiag::diagnose::bearing`], run through the streaming diagnoser
+//! ([`feeddiag::diagnose::stream`]) over the whole file: one estimate per analysis window
 //! (`windows` in the JSON, the same lines `feeddiag stream` prints) and the running
 //! estimate at the end (`fault`, `confidence`, `summary`). `severity`, `evidence`,
 //! `kurtosis` and `rms` are those of the representative window (the most confident of the
 //! verdict's class). `--mcap-out` also writes the samples and the windows to MCAP.
 //!
 //! With `--library LIB` the windows are matched against a signature library instead
-//! ([`crate::diagnose::matcher`]), at the operating point of the file's metadata or of
+//! ([`feeddiag::diagnose::matcher`]), at the operating point of the file's metadata or of
 //! `--speed/--rpm`, `--freq`, `--force`, `--quantity`; the JSON's `defect`, `shape`,
 //! `length_mm`, `depth_mm`, `match_quality` are those of all the windows matched
 //! together (`estimate_basis`: the order-line model averages their features; with a
@@ -35,17 +35,17 @@ use super::stream::{
     diagnosis_schema, make_diagnoser, stream_error, summary_json, summary_schema, window_json,
     WindowArgs, DIAGNOSIS_SCHEMA_NAME, READ_CHUNK, SUMMARY_SCHEMA_NAME,
 };
-use crate::atomic::write_atomic;
-use crate::diagnose::bearing::DiagnosisConfig;
-use crate::diagnose::matcher::Estimate;
-use crate::diagnose::plot::envelope_svg;
-use crate::diagnose::stream::{
+use feeddiag::atomic::write_atomic;
+use feeddiag::diagnose::bearing::DiagnosisConfig;
+use feeddiag::diagnose::matcher::Estimate;
+use feeddiag::diagnose::plot::envelope_svg;
+use feeddiag::diagnose::stream::{
     BearingEstimator, StreamingDiagnoser, WindowEstimate, WindowEstimator, WindowReport,
 };
-use crate::io::mcap_write::meta_map;
-use crate::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
-use crate::record::Record;
-use crate::simulate::Quantity;
+use feeddiag::io::mcap_write::meta_map;
+use feeddiag::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
+use feeddiag::record::Record;
+use feeddiag::simulate::Quantity;
 
 /// Diagnose one file.
 #[derive(Debug, clap::Args)]

@@ -1,13 +1,13 @@
 //! `feeddiag eval --library LIB --cases N --seed S`: the matcher scored on simulated
-//! cases off the grid nodes ([`crate::diagnose::eval`]).
+//! cases off the grid nodes ([`feeddiag::diagnose::eval`]).
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 
 use super::common::print_json;
-use crate::diagnose::eval::{EvalError, EvalReport, EvalSpec, Evaluation, OperatingDraw};
-use crate::library::SignatureLibrary;
+use feeddiag::diagnose::eval::{EvalError, EvalReport, EvalSpec, Evaluation, OperatingDraw};
+use feeddiag::library::SignatureLibrary;
 
 /// Score the library matcher on random simulated cases.
 #[derive(Debug, clap::Args)]
@@ -86,7 +86,7 @@ pub fn run(a: &Args) -> Result<()> {
         .context("thread pool")?;
     let report = pool.install(|| eval.run())?;
     if let Some(p) = &a.plot {
-        crate::diagnose::plot::eval_plot(p, &report)
+        feeddiag::diagnose::plot::eval_plot(p, &report)
             .with_context(|| format!("--plot '{}'", p.display()))?;
     }
     if a.json {

@@ -5,10 +5,10 @@ use serde_json::{json, Map, Value};
 
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::input::InputArgs;
-use crate::features::{BandChoice, FeatureConfig, FeatureError, FeatureExtractor};
-use crate::io::read_record;
-use crate::signal::window::WindowKind;
-use crate::signal::{AmplitudeSpectrumPlan, SignalError, SpectralKurtosisPlan, WelchPlan};
+use feeddiag::features::{BandChoice, FeatureConfig, FeatureError, FeatureExtractor};
+use feeddiag::io::read_record;
+use feeddiag::signal::window::WindowKind;
+use feeddiag::signal::{AmplitudeSpectrumPlan, SignalError, SpectralKurtosisPlan, WelchPlan};
 
 /// Features of one file: time features in the record's units, the kurtogram band, and
 /// with a bearing and a shaft speed the envelope metrics at its fault frequencies.

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use crate::io::ReadOptions;
+use feeddiag::io::ReadOptions;
 
 /// Which file to read and how.
 #[derive(Debug, Clone, clap::Args)]

@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use serde_json::json;
 
 use super::common::print_json;
-use crate::library::{self, format, BuildOptions, Grid, LibraryError, Shard, SignatureLibrary};
+use feeddiag::library::{self, format, BuildOptions, Grid, LibraryError, Shard, SignatureLibrary};
 
 /// Arguments of `feeddiag library`.
 #[derive(Debug, clap::Args)]

@@ -6,7 +6,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::common::{print_json, MachineArgs, SpeedArgs};
-use crate::machine::{Derived, Machine, Modal};
+use feeddiag::machine::{Derived, Machine, Modal};
 
 /// Arguments of `feeddiag machine`.
 #[derive(Debug, clap::Args)]
@@ -116,7 +116,7 @@ fn read_frf(path: &std::path::Path) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
 }
 
 fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
-    use crate::machine::calibrate::{
+    use feeddiag::machine::calibrate::{
         calibrate, frf_modal, half_power_damping, FitParameter, ModalTarget,
     };
     let m = c.machine.machine()?;
@@ -174,7 +174,7 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
             .join(", "),
         cal.machine.to_toml()
     );
-    crate::atomic::write_atomic(&c.output, |w| w.write_all(text.as_bytes()))?;
+    feeddiag::atomic::write_atomic(&c.output, |w| w.write_all(text.as_bytes()))?;
     if c.json {
         return print_json(&cal);
     }

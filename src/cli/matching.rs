@@ -10,11 +10,11 @@ use serde_json::{json, Value};
 
 use super::common::SpeedArgs;
 use super::stream::{stream_error, WindowArgs};
-use crate::diagnose::matcher::{Estimate, MatchError, Matcher, OperatingPoint};
-use crate::diagnose::stream::{StreamConfig, StreamSummary, StreamingDiagnoser, WindowReport};
-use crate::library::SignatureLibrary;
-use crate::record::{RecordMeta, Units};
-use crate::simulate::Quantity;
+use feeddiag::diagnose::matcher::{Estimate, MatchError, Matcher, OperatingPoint};
+use feeddiag::diagnose::stream::{StreamConfig, StreamSummary, StreamingDiagnoser, WindowReport};
+use feeddiag::library::SignatureLibrary;
+use feeddiag::record::{RecordMeta, Units};
+use feeddiag::simulate::Quantity;
 
 /// What the command line says about the matching.
 #[derive(Debug, Clone, Copy)]

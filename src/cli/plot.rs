@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use crate::plot::{heat_map, line_chart, HeatMap, Line, LineChart, Marker};
-use crate::response::{Direction, ResonanceKind, SweepPoint};
+use feeddiag::plot::{heat_map, line_chart, HeatMap, Line, LineChart, Marker};
+use feeddiag::response::{Direction, ResonanceKind, SweepPoint};
 
 use super::sweep::Curve;
 

@@ -6,12 +6,12 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use super::common::{print_json, ProblemArgs, SolverArgs};
-use crate::atomic::write_atomic;
-use crate::defect::Defect;
-use crate::features::time::TimeFeatures;
-use crate::model::OperatingPoint;
-use crate::simulate::{simulate, Quantity, SimulationSpec, Trajectory};
-use crate::solve::SolverStats;
+use feeddiag::atomic::write_atomic;
+use feeddiag::defect::Defect;
+use feeddiag::features::time::TimeFeatures;
+use feeddiag::model::OperatingPoint;
+use feeddiag::simulate::{simulate, Quantity, SimulationSpec, Trajectory};
+use feeddiag::solve::SolverStats;
 
 /// Arguments of `feeddiag simulate`.
 #[derive(Debug, clap::Args)]
@@ -43,7 +43,7 @@ pub struct Args {
 struct Summary<'a> {
     machine: &'a str,
     machine_file: Option<String>,
-    machine_description: &'a crate::machine::Machine,
+    machine_description: &'a feeddiag::machine::Machine,
     operating: &'a OperatingPoint,
     defects: &'a [Defect],
     worktable_mounted: bool,
@@ -89,7 +89,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         .map(<[f64]>::to_vec)
         .ok_or_else(|| super::Internal("acceleration was not computed".into()))?;
     if let Some(snr) = a.noise_snr {
-        crate::noise::add_noise(&mut out_signal, snr, a.seed);
+        feeddiag::noise::add_noise(&mut out_signal, snr, a.seed);
     }
     if let Some(path) = &a.output_file {
         let ext = path
@@ -106,7 +106,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 .record(&problem, quantity)
                 .ok_or_else(|| super::Internal("output quantity was not computed".into()))?;
             rec.samples.clone_from(&out_signal);
-            crate::io::write_record(path, &rec)?;
+            feeddiag::io::write_record(path, &rec)?;
         }
     }
     let x = TimeFeatures::compute(traj.x())?;

@@ -7,7 +7,7 @@
 //!
 //! `feeddiag stream --library LIB --fs HZ --speed W [--freq HZ --force N --quantity Q]
 //! < samples` matches each window against a signature library instead
-//! ([`crate::diagnose::matcher`]; `--bearing` is then not needed). The operating point
+//! ([`feeddiag::diagnose::matcher`]; `--bearing` is then not needed). The operating point
 //! and quantity are taken as `diagnose FILE --library` takes them (flags, else the
 //! stream's metadata, which only MCAP carries; the quantity else from the units, else
 //! the library's with a warning), and the window lines and the summary line are
@@ -28,15 +28,15 @@ use super::features::classify;
 use super::matching::{
     library_diagnoser, library_summary_json, library_window_json, LibraryDiagnoser, LibraryRequest,
 };
-use crate::diagnose::bearing::{Diagnosis, DiagnosisConfig};
-use crate::diagnose::stream::{
+use feeddiag::diagnose::bearing::{Diagnosis, DiagnosisConfig};
+use feeddiag::diagnose::stream::{
     BearingEstimator, RunningEstimate, StreamConfig, StreamError, StreamSummary,
     StreamingDiagnoser, WindowEstimator, WindowReport,
 };
-use crate::features::FeatureError;
-use crate::io::{open_stream, ReadOptions, SampleSource, StreamFormat};
-use crate::machine::geometry::BearingGeometry;
-use crate::simulate::Quantity;
+use feeddiag::features::FeatureError;
+use feeddiag::io::{open_stream, ReadOptions, SampleSource, StreamFormat};
+use feeddiag::machine::geometry::BearingGeometry;
+use feeddiag::simulate::Quantity;
 
 /// Samples asked of the source per read.
 pub(crate) const READ_CHUNK: usize = 8192;

@@ -7,11 +7,11 @@ use anyhow::{bail, Context as _};
 use serde::Serialize;
 
 use super::common::{print_json, ProblemArgs};
-use crate::atomic::write_atomic;
-use crate::defect::Shape;
-use crate::model::Problem;
-use crate::response::{study, Directions, Study, SweepPoint, SweepSpec, WindowRule};
-use crate::solve::Method;
+use feeddiag::atomic::write_atomic;
+use feeddiag::defect::Shape;
+use feeddiag::model::Problem;
+use feeddiag::response::{study, Directions, Study, SweepPoint, SweepSpec, WindowRule};
+use feeddiag::solve::Method;
 
 /// Arguments of `feeddiag sweep`.
 #[derive(Debug, clap::Args)]
@@ -188,7 +188,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             breakpoints: true,
         },
     };
-    let n_points = spec.frequencies(crate::response::Direction::Up)?.len();
+    let n_points = spec.frequencies(feeddiag::response::Direction::Up)?.len();
     let (param, values): (String, Vec<String>) = match &a.vary {
         None => ("none".into(), vec![String::new()]),
         Some(v) => {
@@ -299,8 +299,8 @@ fn write_curves(path: &std::path::Path, curves: &[Curve]) -> anyhow::Result<()> 
                             reference,
                             p.frequency_hz,
                             match p.direction {
-                                crate::response::Direction::Up => "up",
-                                crate::response::Direction::Down => "down",
+                                feeddiag::response::Direction::Up => "up",
+                                feeddiag::response::Direction::Down => "down",
                             },
                             p.rms_m,
                             p.ptp_m,

@@ -15,7 +15,6 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
-pub mod cli;
 pub mod defect;
 pub mod diagnose;
 pub mod features;

@@ -508,7 +508,7 @@ mod tests {
     fn shipped_file_is_the_default() {
         let path = concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/signatures/liu2023/machine.toml"
+            "/../../signatures/liu2023/machine.toml"
         );
         let m = Machine::load(Path::new(path)).unwrap();
         assert_eq!(m, Machine::liu2023());
