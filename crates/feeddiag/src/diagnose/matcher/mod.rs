@@ -1,0 +1,728 @@
+//! Matching a window's features against the signature library: defect present or not,
+//! shape, length and depth, each with an interval, and the nearest entries as evidence.
+//!
+//! Two models, chosen by the library's features: the **order-line likelihood** when the
+//! library holds the raw-spectrum lines at the orders of BPFO (`[features] orders` in its
+//! grid; the shipped library does), else the **generic feature distance**.
+//!
+//! # Order-line likelihood (libraries with `ord_bpfo_*` features)
+//! The defect's signature in the feed system's displacement is a pulse train at BPFO
+//! whose pulses last as long as a ball takes to cross the defect
+//! ([`crate::features::orders`]). Its lines `|X_1|`, `Re Y_k`, `Im Y_k` (`k = 2..K`,
+//! phases referred to the fundamental's) are the components `y` matched, in the
+//! record's units, with white measurement noise of known variance: the record's `σ_c²`
+//! is measured from its own spectrum, each entry's likewise (the library's noise).
+//! 1. **Operating point**: as for the generic model (bracketing nodes, linear weights,
+//!    refusal outside the grid). Components within two bins of the excitation's first
+//!    three harmonics are not compared (the extractor subtracted those lines).
+//! 2. **Model error**: for every entry and axis (speed, excitation, length, log-depth)
+//!    the leave-one-node-out residual `r²` of its components (an end node takes its
+//!    inner neighbour's). Interpolating at `t` between nodes adds `4·(t(1−t))²·r²` to the
+//!    variance: a quarter of `r²` at mid-cell where the quadratic error law gives a
+//!    sixteenth (a factor 2 of margin in amplitude).
+//! 3. **Statistic**: `χ² = Σ_j (y_q − y)² / (σ_q² + σ_e² + model)` over the compared
+//!    components (`dof` of them); several windows average `y_q` and divide `σ_q²` by
+//!    their number.
+//! 4. **Detection**: a defect when the healthy entry is rejected: `χ²_healthy` above the
+//!    `1 − false_alarm` point of `χ²_dof` (default 1e-3 per window). This test uses only
+//!    the record's own noise floor, so it holds at any SNR, not only the library's.
+//! 5. **Size and shape**: `χ²` on a search grid over (shape, length, log-depth), 10
+//!    steps per length cell and 4 per depth cell, bilinear between the class nodes. The
+//!    estimate is the least-`χ²` point; the intervals span every point the record does
+//!    not reject at 5 % (`χ²` below the 95 % point of `χ²_dof`: a confidence set by test
+//!    inversion), and at least those within `interval_chi2` (3.84) of the least, one
+//!    search step wider on each side. (A band of only "within 3.84 of the least" held the
+//!    truth in 92 % of `feeddiag eval --seed 7`'s cases, and in under 65 % for triangles
+//!    2.4–20 µm deep, whose least-`χ²` point is biased short; the test-inversion set in
+//!    98 % and 86–89 %.) `saturated` when the depth interval reaches the
+//!    deepest node: the record only bounds the depth from below (MODEL.md item 8: from
+//!    about 2.4 µm the ball unloads completely and a rectangular defect's signature no
+//!    longer changes with depth; the ramps of half-sine and triangle shapes keep it
+//!    changing a little longer). `shape_share`: `exp(−Δχ²/2)` of each shape's best point,
+//!    normalised: about 1/3 each means the record cannot tell the shapes apart.
+//! 6. **Fit**: `match_quality` is the tail probability of the best fit's `χ²` (on
+//!    `dof − 2` degrees of freedom; the healthy entry's on `dof` when healthy); `no_match`
+//!    below `no_match_p` (default 1e-3), or (with `match_quality` 0) when the record's RMS is more than
+//!    `level_tolerance` (default 2) times off the healthy entry's at its operating point:
+//!    the RMS is the excitation's response, which a defect changes by a few per cent, so a
+//!    record far off it is of another machine, sensor gain or unit, and its order lines
+//!    cannot be compared.
+//!
+//! # Generic feature distance (other libraries)
+//! 1. **Operating point.** The entries of the record's speed, excitation and force: the
+//!    grid node itself, or a linear interpolation of the (transformed, standardised)
+//!    features between the two bracketing nodes on each axis. Outside the grid, or for
+//!    another quantity than the library's, [`MatchError::OutsideGrid`] /
+//!    [`MatchError::Quantity`].
+//! 2. **Features.** Those finite in every entry; positive ones spanning more than two
+//!    decades are taken as logarithms; each is standardised by its spread across all
+//!    entries.
+//! 3. **Weights.** Per feature, the Fisher ratio: variance across the entries of one
+//!    operating point (between classes), averaged over operating points, over the
+//!    *noise* variance, measured in the library itself from two kinds of noise
+//!    replicates: entries of the same shape, length and operating point at least
+//!    [`REPLICATE_MIN_DEPTH_MM`] deep (from ≈ 0.26 mm, for B = 3 mm, the drop is limited
+//!    by the ball, not the depth: MODEL.md item 8), and the healthy entry with the
+//!    defects at most [`SHALLOW_MAX_DEPTH_MM`] deep (the ball stays loaded). Features
+//!    that only follow the operating point (fault frequencies) get weight 0; the DC
+//!    `mean` is never used ([`EXCLUDED`]).
+//! 4. **Distance.** `D² = Σ w·Δz² / Σ w` over the features finite in the query.
+//!    `s²` = mean `D²` between noise replicates, of the quiet kind when the best match
+//!    is healthy-like and of the deep kind otherwise. Between grid nodes `s²` grows by
+//!    `4·t(1−t)` times the leave-one-node-out interpolation `D²` of each interpolated
+//!    axis.
+//! 5. **Estimate.** Classes the library cannot tell from the healthy entry at this
+//!    operating point (`D²` to it ≤ `band·s²`) are *healthy-like*: `defect` is false when
+//!    the best match is one. The band: every class with `D² ≤ D²_best + band·s²`
+//!    (default band 2), weighted `exp(−(D² − D²_best) / (2 s²))`. Length and depth
+//!    intervals span the defect classes in the band, widened by half the grid step on
+//!    each side. `match_quality` = `D_ref / D_best` capped at 1, with `D_ref` the 95th
+//!    percentile of the library's own nearest-neighbour distances; `no_match` when
+//!    `D_best² > (no_match_factor · D_ref)² + interpolation` (default factor 3).
+//!
+//! # Limits (measured)
+//! See `feeddiag eval` ([`super::eval`]) and the figures in README.md: with the order
+//! lines, one 1 s window at 20 dB detects every defect of the shipped grid's range with
+//! no false alarm in the cases drawn, and the length to about 0.1 mm (median); the shape
+//! of a defect deeper than the saturation depth is not identifiable. The generic
+//! distance, measured before the order lines existed, detected defects at 30 dB but
+//! resolved neither shape nor length between the nodes.
+//!
+//! # Layout
+//! This module holds the types, the operating-point handling and the streaming face
+//! ([`WindowEstimator`]); `grid` the library's classes and axes and the bracketing of an
+//! operating point; `orders` the order-line likelihood and the running sums of a
+//! stream; `generic` the generic feature distance.
+
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use super::stream::{WindowEstimate, WindowEstimator};
+use crate::features::{
+    FeatureConfig, FeatureError, FeatureExtractor, FeatureSchema, FeatureVector,
+};
+use crate::library::SignatureLibrary;
+use crate::record::{Record, RecordMeta, Units};
+use crate::simulate::Quantity;
+
+/// Defects at most this deep (mm, under half the saturation depth: the ball stays
+/// loaded in the defect) serve, with the healthy entry, as noise replicates of a quiet
+/// signal.
+pub const SHALLOW_MAX_DEPTH_MM: f64 = 0.0012;
+
+/// Per-ball preload deflection of the liu2023 machine, mm (≈ 2.4 µm, MODEL.md item 8):
+/// deeper defects unload the ball completely and are indistinguishable in depth.
+pub const SATURATION_DEPTH_MM: f64 = 0.0024;
+
+/// Entries at least this deep (mm, ≈ 4 × the saturation depth) serve as noise replicates.
+pub const REPLICATE_MIN_DEPTH_MM: f64 = 0.26;
+
+/// Where the machine ran while a record was taken.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OperatingPoint {
+    /// Motor speed ω_n, rad/s.
+    pub speed_rad_s: f64,
+    /// Excitation frequency, Hz.
+    pub excitation_hz: f64,
+    /// Excitation amplitude F0, N.
+    pub force_n: f64,
+    /// Output quantity of the record.
+    pub quantity: Quantity,
+}
+
+impl OperatingPoint {
+    /// The operating point a record's metadata states (shaft speed and excitation), with
+    /// `quantity` from its units (`None` if speed or excitation is missing).
+    pub fn from_meta(meta: &RecordMeta, quantity: Quantity) -> Option<Self> {
+        let exc = meta.excitation.as_ref()?;
+        Some(OperatingPoint {
+            speed_rad_s: meta.shaft_speed_hz? * 2.0 * std::f64::consts::PI,
+            excitation_hz: exc.frequency_hz,
+            force_n: exc.force_n,
+            quantity,
+        })
+    }
+}
+
+/// Tuning of the matcher.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MatcherConfig {
+    /// Width of the likelihood band, in units of the replicate distance `s²`.
+    pub band: f64,
+    /// "No good match" beyond this multiple of the library's nearest-neighbour distance.
+    pub no_match_factor: f64,
+    /// Nearest entries reported.
+    pub nearest: usize,
+    /// Order-line model: the false-alarm probability of one window's detection test.
+    pub false_alarm: f64,
+    /// Order-line model: the rise of `χ²` that bounds the intervals (3.84: 95 % for one
+    /// parameter, profiling out the others).
+    pub interval_chi2: f64,
+    /// Order-line model: "no good match" when the best fit's `χ²` tail probability is
+    /// below this.
+    pub no_match_p: f64,
+    /// Order-line model: "no good match" when the record's RMS differs from the healthy
+    /// entry's at its operating point by more than this factor either way (the RMS is
+    /// the excitation's response, nearly independent of the defect: another machine,
+    /// sensor, gain or unit).
+    pub level_tolerance: f64,
+}
+
+impl Default for MatcherConfig {
+    fn default() -> Self {
+        MatcherConfig {
+            band: 2.0,
+            no_match_factor: 3.0,
+            nearest: 5,
+            false_alarm: 1e-3,
+            interval_chi2: 3.841_458_820_694_124,
+            no_match_p: 1e-3,
+            level_tolerance: 2.0,
+        }
+    }
+}
+
+/// Why a record could not be matched.
+#[derive(Debug, thiserror::Error)]
+pub enum MatchError {
+    /// An operating value outside the library's grid.
+    #[error("{what} {got} is outside the library's grid ({low}–{high}); the library cannot be used at this operating point")]
+    OutsideGrid {
+        /// Which axis.
+        what: &'static str,
+        /// The value asked for.
+        got: f64,
+        /// Grid minimum.
+        low: f64,
+        /// Grid maximum.
+        high: f64,
+    },
+    /// The record is of another quantity than the library's.
+    #[error("the record is {got:?} but the library holds {library:?}")]
+    Quantity {
+        /// The record's.
+        got: Quantity,
+        /// The library's.
+        library: Quantity,
+    },
+    /// A record of another length or rate than the library's window.
+    #[error("the window has {got} samples at {rate} Hz; the library's entries are windows of {expected} samples at {library_rate} Hz")]
+    Window {
+        /// Samples given.
+        got: usize,
+        /// Their rate.
+        rate: f64,
+        /// Library window.
+        expected: usize,
+        /// Library rate.
+        library_rate: f64,
+    },
+    /// The library cannot support matching (empty, no usable feature, ...).
+    #[error("the library cannot be matched against: {0}")]
+    Library(String),
+    /// Feature extraction failed.
+    #[error(transparent)]
+    Features(#[from] FeatureError),
+}
+
+/// Features never matched on.
+pub const EXCLUDED: &[&str] = &["mean"];
+
+/// A value with its interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Interval {
+    /// Best estimate.
+    pub estimate: f64,
+    /// Lower bound.
+    pub low: f64,
+    /// Upper bound.
+    pub high: f64,
+}
+
+impl Interval {
+    /// No size: a healthy estimate's.
+    pub const NONE: Interval = Interval {
+        estimate: 0.0,
+        low: 0.0,
+        high: 0.0,
+    };
+}
+
+/// Depth with its interval; `saturated`: the matching depths reach beyond
+/// [`SATURATION_DEPTH_MM`], so the depth is only known to be at least `low`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DepthInterval {
+    /// Best estimate, mm.
+    pub estimate: f64,
+    /// Lower bound, mm.
+    pub low: f64,
+    /// Upper bound, mm (the library's deepest node when saturated).
+    pub high: f64,
+    /// Deeper than the depth where the drop saturates.
+    pub saturated: bool,
+}
+
+impl DepthInterval {
+    /// No depth: a healthy estimate's.
+    pub const NONE: DepthInterval = DepthInterval {
+        estimate: 0.0,
+        low: 0.0,
+        high: 0.0,
+        saturated: false,
+    };
+}
+
+/// One library entry as evidence.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Neighbour {
+    /// Entry index (for an interpolated operating point: the entry of the nearest node).
+    pub index: usize,
+    /// Distance `D`.
+    pub distance: f64,
+    /// Its shape.
+    pub shape: &'static str,
+    /// Its length, mm.
+    pub length_mm: f64,
+    /// Its depth, mm.
+    pub depth_mm: f64,
+}
+
+/// The estimate of one record.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Estimate {
+    /// A defect is present (the best match is not the healthy entry).
+    pub defect: bool,
+    /// Shape of the best match (`none` when healthy).
+    pub shape: &'static str,
+    /// Weight share of that shape among the classes in the band, 0–1.
+    pub shape_share: f64,
+    /// Weight share of the healthy class in the band, 0–1.
+    pub healthy_share: f64,
+    /// Length L, mm (0 when healthy).
+    pub length_mm: Interval,
+    /// Depth H_d, mm (0 when healthy).
+    pub depth_mm: DepthInterval,
+    /// `D_ref / D_best`, capped at 1: 1 is as close as the library's own neighbours.
+    pub match_quality: f64,
+    /// Nothing in the library fits (`D_best > no_match_factor · D_ref`).
+    pub no_match: bool,
+    /// Distance of the best match.
+    pub best_distance: f64,
+    /// Classes in the band.
+    pub band_size: usize,
+    /// Nearest entries, nearest first.
+    pub nearest: Vec<Neighbour>,
+    /// The order-line model's test statistics (`None` for the generic feature distance).
+    pub statistic: Option<OrderStatistic>,
+}
+
+/// The goodness-of-fit statistics of the order-line model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OrderStatistic {
+    /// `χ²` of the record against the healthy entry.
+    pub chi2_healthy: f64,
+    /// `χ²` of the best fit (the healthy entry's when no defect is detected).
+    pub chi2_best: f64,
+    /// Components compared.
+    pub dof: usize,
+    /// Detection threshold on `chi2_healthy`: the `1 − false_alarm` point of `χ²_dof`.
+    pub threshold: f64,
+    /// The record's RMS over the healthy entry's at its operating point.
+    pub level_ratio: f64,
+}
+
+impl WindowEstimate for Estimate {
+    fn class(&self) -> &str {
+        if self.no_match {
+            "no_match"
+        } else if self.defect {
+            self.shape
+        } else {
+            "healthy"
+        }
+    }
+    fn confidence(&self) -> f64 {
+        let share = if self.defect {
+            self.shape_share
+        } else {
+            self.healthy_share
+        };
+        (share * self.match_quality).clamp(0.0, 1.0)
+    }
+    /// `length_mm` and `depth_mm` (the point estimates) of a defect; nothing for a
+    /// healthy window. A no-match window's class is `no_match`, so its figures never mix
+    /// with a matched class's.
+    fn quantities(&self) -> Vec<(&'static str, f64)> {
+        if self.defect {
+            vec![
+                ("length_mm", self.length_mm.estimate),
+                ("depth_mm", self.depth_mm.estimate),
+            ]
+        } else {
+            Vec::new()
+        }
+    }
+}
+
+mod generic;
+mod grid;
+mod orders;
+
+use generic::GenericModel;
+use grid::Grid;
+use orders::{OrderModel, Query, RunningSums};
+
+/// A library prepared for matching.
+#[derive(Debug, Clone)]
+pub struct Matcher {
+    config: MatcherConfig,
+    schema: Arc<FeatureSchema>,
+    grid: Grid,
+    /// The generic feature distance (always prepared; used without order features).
+    generic: GenericModel,
+    quantity: Quantity,
+    sample_rate_hz: f64,
+    window_samples: usize,
+    extractor: Extractor,
+    op: Option<OperatingPoint>,
+    /// The order-line model, when the library has the order features.
+    orders: Option<OrderModel>,
+    /// The windows a stream has matched so far ([`WindowEstimator::combined`]).
+    running: Option<RunningSums>,
+}
+
+/// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
+/// scratch buffers and is not `Clone`).
+#[derive(Debug)]
+struct Extractor {
+    inner: FeatureExtractor,
+    config: FeatureConfig,
+    rate: f64,
+    window: usize,
+    units: Units,
+}
+
+impl Extractor {
+    fn new(
+        config: FeatureConfig,
+        rate: f64,
+        window: usize,
+        units: Units,
+    ) -> Result<Self, FeatureError> {
+        Ok(Extractor {
+            inner: FeatureExtractor::new(config.clone(), rate, window, &units)?,
+            config,
+            rate,
+            window,
+            units,
+        })
+    }
+}
+
+impl Clone for Extractor {
+    fn clone(&self) -> Self {
+        // The same arguments succeeded when `self` was built.
+        Extractor::new(
+            self.config.clone(),
+            self.rate,
+            self.window,
+            self.units.clone(),
+        )
+        .expect("an extractor rebuilt from arguments that built one")
+    }
+}
+
+impl Matcher {
+    /// Prepare `library` for matching with the default configuration.
+    ///
+    /// # Errors
+    /// [`MatchError::Library`] for an empty library or one without a usable feature.
+    pub fn new(library: &SignatureLibrary) -> Result<Self, MatchError> {
+        Self::with_config(library, MatcherConfig::default())
+    }
+
+    /// Prepare `library` for matching.
+    ///
+    /// # Errors
+    /// As [`Matcher::new`].
+    pub fn with_config(
+        library: &SignatureLibrary,
+        config: MatcherConfig,
+    ) -> Result<Self, MatchError> {
+        if library.entries().is_empty() {
+            return Err(MatchError::Library("no entries".into()));
+        }
+        let header = library.header();
+        let grid = Grid::new(library);
+        let generic = GenericModel::new(library, &grid)?;
+        let orders = OrderModel::new(library, &grid);
+        Ok(Matcher {
+            config,
+            schema: Arc::clone(library.schema()),
+            generic,
+            orders,
+            grid,
+            quantity: header.quantity,
+            sample_rate_hz: header.sample_rate_hz,
+            window_samples: header.window_samples,
+            extractor: Extractor::new(
+                library.feature_config().clone(),
+                header.sample_rate_hz,
+                header.window_samples,
+                header.quantity.units(),
+            )?,
+            op: None,
+            running: None,
+        })
+    }
+
+    /// The matcher fixed at an operating point, for [`WindowEstimator`] (windows carry no
+    /// operating point of their own beyond the stream's metadata).
+    pub fn at(mut self, op: OperatingPoint) -> Self {
+        self.op = Some(op);
+        self
+    }
+
+    /// Mean `D²` between noise replicates of the library (`s²`): of quiet signals
+    /// (healthy and shallowest defects), and of saturated deep defects.
+    pub fn replicate_d2(&self) -> (f64, f64) {
+        (self.generic.replicate_d2, self.generic.replicate_d2_defect)
+    }
+    /// The order-line model's leave-one-node-out interpolation error on speed,
+    /// excitation, length and log-depth: the residual's RMS relative to the components'
+    /// RMS, per component (`None` without order features).
+    pub fn order_interpolation_errors(&self) -> Option<[Vec<f64>; 4]> {
+        self.orders
+            .as_ref()
+            .map(|om| om.loo.clone().map(|v| v.iter().map(|x| x.sqrt()).collect()))
+    }
+
+    /// Leave-one-node-out interpolation `D²` on speed and excitation.
+    pub fn interpolation_d2(&self) -> [f64; 2] {
+        self.generic.interpolation_d2
+    }
+
+    /// The library's nearest-neighbour reference distance `D_ref`.
+    pub fn reference_distance(&self) -> f64 {
+        self.generic.reference_distance
+    }
+
+    /// Names and weights of the features used, heaviest first.
+    pub fn weights(&self) -> Vec<(String, f64)> {
+        self.generic.weights(&self.schema)
+    }
+
+    /// Whether the library can be used at `op`: its quantity, and every axis inside the
+    /// grid.
+    ///
+    /// # Errors
+    /// [`MatchError::Quantity`], [`MatchError::OutsideGrid`].
+    pub fn check_operating_point(&self, op: &OperatingPoint) -> Result<(), MatchError> {
+        if op.quantity != self.quantity {
+            return Err(MatchError::Quantity {
+                got: op.quantity,
+                library: self.quantity,
+            });
+        }
+        self.grid.brackets(op)?;
+        Ok(())
+    }
+
+    /// Match features (extracted with the library's extractor) at an operating point.
+    ///
+    /// # Errors
+    /// [`MatchError::OutsideGrid`], [`MatchError::Quantity`].
+    pub fn estimate_features(
+        &self,
+        features: &FeatureVector,
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        self.estimate_features_mean(std::slice::from_ref(features), op)
+    }
+
+    /// Match the mean of several windows' features (each extracted with the library's
+    /// extractor): the standardised features are averaged, and the noise part of `s²`
+    /// shrinks by the number of windows (independent noise), while the interpolation
+    /// part does not.
+    ///
+    /// # Errors
+    /// As [`Matcher::estimate_features`]; [`MatchError::Library`] for no window.
+    pub fn estimate_features_mean(
+        &self,
+        windows: &[FeatureVector],
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        if windows.is_empty() {
+            return Err(MatchError::Library("no window to match".into()));
+        }
+        if let Some(om) = &self.orders {
+            self.check_operating_point(op)?;
+            // The mean of the windows' components; its noise variance is the mean of
+            // theirs over the number of windows.
+            let mut sums = RunningSums::new(om.len(), *op);
+            for w in windows {
+                sums.add(om, w);
+            }
+            let (y, v, rms) = sums.mean();
+            let vq = v / windows.len() as f64;
+            if !vq.is_finite() {
+                return Err(MatchError::Library(
+                    "the window's order-line noise floor is not finite: a sample too large to square (near 1e308), or features without `ord_bpfo_noise`".into(),
+                ));
+            }
+            let query = Query {
+                y: &y,
+                noise_var: vq,
+                rms,
+            };
+            return om.estimate(&self.grid, &self.config, &query, op);
+        }
+        self.check_operating_point(op)?;
+        self.generic
+            .estimate_mean(&self.grid, &self.config, &self.schema, windows, op)
+    }
+
+    /// Extract the features of one library-sized window and match them at `op`.
+    ///
+    /// # Errors
+    /// [`MatchError::Window`] for another length or rate than the library's; as
+    /// [`Matcher::estimate_features`].
+    pub fn estimate_record_at(
+        &mut self,
+        record: &Record,
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        let v = self.window_features(record, op)?;
+        self.estimate_features(&v, op)
+    }
+
+    /// Extract the features of several library-sized windows of one record and match
+    /// their mean at `op` ([`Matcher::estimate_features_mean`]).
+    ///
+    /// # Errors
+    /// As [`Matcher::estimate_record_at`].
+    pub fn estimate_records_at(
+        &mut self,
+        windows: &[Record],
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        let mut features = Vec::with_capacity(windows.len());
+        for w in windows {
+            features.push(self.window_features(w, op)?);
+        }
+        self.estimate_features_mean(&features, op)
+    }
+
+    fn window_features(
+        &mut self,
+        record: &Record,
+        op: &OperatingPoint,
+    ) -> Result<FeatureVector, MatchError> {
+        if record.len() != self.window_samples
+            || (record.meta.sample_rate_hz - self.sample_rate_hz).abs() > 1e-9 * self.sample_rate_hz
+        {
+            return Err(MatchError::Window {
+                got: record.len(),
+                rate: record.meta.sample_rate_hz,
+                expected: self.window_samples,
+                library_rate: self.sample_rate_hz,
+            });
+        }
+        // Fault frequencies follow the shaft speed of the operating point.
+        let mut r = record.clone();
+        r.meta.shaft_speed_hz = Some(op.speed_rad_s / (2.0 * std::f64::consts::PI));
+        // The excitation's lines are removed before the order lines are measured.
+        r.meta.excitation = Some(crate::record::Excitation {
+            frequency_hz: op.excitation_hz,
+            force_n: op.force_n,
+        });
+        Ok(self.extractor.inner.extract(&r)?)
+    }
+
+    /// Match one window at the operating point of [`Matcher::at`], or else of the
+    /// record's metadata (quantity: the library's).
+    ///
+    /// # Errors
+    /// [`MatchError::Library`] when no operating point is known; as
+    /// [`Matcher::estimate_record_at`].
+    pub fn estimate_record(&mut self, record: &Record) -> Result<Estimate, MatchError> {
+        let op = self.operating_point_of(record)?;
+        self.estimate_record_at(record, &op)
+    }
+
+    /// The operating point of [`Matcher::at`], or else of the record's metadata.
+    fn operating_point_of(&self, record: &Record) -> Result<OperatingPoint, MatchError> {
+        self.op
+            .or_else(|| OperatingPoint::from_meta(&record.meta, self.quantity))
+            .ok_or_else(|| {
+                MatchError::Library(
+                    "no operating point: the record states no shaft speed and excitation".into(),
+                )
+            })
+    }
+
+    /// Add a window's features to the running sums of [`WindowEstimator::combined`].
+    fn accumulate(&mut self, features: &FeatureVector, op: OperatingPoint) {
+        let Some(om) = &self.orders else {
+            return;
+        };
+        let r = self
+            .running
+            .get_or_insert_with(|| RunningSums::new(om.len(), op));
+        r.add(om, features);
+        r.op = op;
+    }
+}
+
+impl WindowEstimator for Matcher {
+    type Estimate = Estimate;
+    type Error = MatchError;
+
+    /// Match the window, and add it to the running sums of
+    /// [`WindowEstimator::combined`].
+    fn estimate(&mut self, window: &Record) -> Result<Estimate, MatchError> {
+        let op = self.operating_point_of(window)?;
+        let features = self.window_features(window, &op)?;
+        let estimate = self.estimate_features(&features, &op)?;
+        self.accumulate(&features, op);
+        Ok(estimate)
+    }
+
+    /// The windows so far matched together (order-line model only): the mean of their
+    /// components, with the noise variance of one window divided by
+    /// `independent_windows`; the model error does not shrink, so once it dominates
+    /// (at 20 dB, from the first window) the intervals no longer narrow.
+    fn combined(&self, independent_windows: f64) -> Option<Estimate> {
+        let (om, r) = (self.orders.as_ref()?, self.running.as_ref()?);
+        if r.windows == 0 {
+            return None;
+        }
+        let (y, v, rms) = r.mean();
+        let vq = v / independent_windows.max(1.0);
+        if !vq.is_finite() {
+            return None;
+        }
+        let query = Query {
+            y: &y,
+            noise_var: vq,
+            rms,
+        };
+        om.estimate(&self.grid, &self.config, &query, &r.op).ok()
+    }
+
+    /// The library's entries are windows of one length: a stream shorter than that
+    /// cannot be matched.
+    fn replan(&self, len: usize) -> Result<Self, MatchError> {
+        if len == self.window_samples {
+            Ok(self.clone())
+        } else {
+            Err(MatchError::Window {
+                got: len,
+                rate: self.sample_rate_hz,
+                expected: self.window_samples,
+                library_rate: self.sample_rate_hz,
+            })
+        }
+    }
+}

@@ -1,0 +1,679 @@
+//! The order-line likelihood: the matcher's model for libraries with the order lines
+//! (`ord_bpfo_*` features; module documentation of [`super`], "Order-line likelihood").
+
+use std::collections::BTreeMap;
+
+use super::grid::{find, Grid};
+use super::{
+    DepthInterval, Estimate, Interval, MatchError, MatcherConfig, Neighbour, OperatingPoint,
+    OrderStatistic,
+};
+use crate::features::FeatureVector;
+use crate::library::{DefectShape, SignatureLibrary};
+use crate::machine::geometry::BearingGeometry;
+use crate::numeric::gamma::{chi2_isf, chi2_sf};
+
+/// A record's order-line components as matched: the components, the noise variance of
+/// one component, and the record's RMS (for the level check).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Query<'a> {
+    pub(super) y: &'a [f64],
+    pub(super) noise_var: f64,
+    pub(super) rms: f64,
+}
+
+/// Sums of windows' order components, their noise variances and mean squares: the mean
+/// of several windows ([`Matcher::estimate_features_mean`]) and the running estimate of
+/// a stream ([`WindowEstimator::combined`]), in bounded memory whatever its length.
+#[derive(Debug, Clone)]
+pub(super) struct RunningSums {
+    y: Vec<f64>,
+    count: Vec<usize>,
+    v: f64,
+    rms2: f64,
+    pub(super) windows: usize,
+    pub(super) op: OperatingPoint,
+}
+
+impl RunningSums {
+    pub(super) fn new(components: usize, op: OperatingPoint) -> Self {
+        RunningSums {
+            y: vec![0.0; components],
+            count: vec![0; components],
+            v: 0.0,
+            rms2: 0.0,
+            windows: 0,
+            op,
+        }
+    }
+
+    /// Add one window's features.
+    pub(super) fn add(&mut self, om: &OrderModel, features: &FeatureVector) {
+        for (j, x) in order_components(&om.names, features)
+            .into_iter()
+            .enumerate()
+        {
+            if x.is_finite() {
+                self.y[j] += x;
+                self.count[j] += 1;
+            }
+        }
+        self.v += features.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
+        self.rms2 += features.get("rms").unwrap_or(f64::NAN).powi(2);
+        self.windows += 1;
+    }
+
+    /// The mean components (`NaN` where no window had one), the mean noise variance of
+    /// one window's component, and the RMS over the windows.
+    pub(super) fn mean(&self) -> (Vec<f64>, f64, f64) {
+        let k = self.windows as f64;
+        let y = self
+            .y
+            .iter()
+            .zip(&self.count)
+            .map(|(&s, &c)| if c > 0 { s / c as f64 } else { f64::NAN })
+            .collect();
+        (y, self.v / k, (self.rms2 / k).sqrt())
+    }
+}
+
+/// Components of the order-line model: `|X_1|`, then `Re Y_k`, `Im Y_k` for `k ≥ 2`
+/// ([`crate::features::orders`]).
+#[derive(Debug, Clone)]
+pub(super) struct OrderModel {
+    /// The bearing whose BPFO the orders are of.
+    bearing: BearingGeometry,
+    /// The DFT bin of the library's windows, Hz.
+    bin_hz: f64,
+    /// Feature names of the components.
+    names: Vec<String>,
+    /// Order of each component.
+    order: Vec<u32>,
+    /// Per entry: the components (library units).
+    y: Vec<Vec<f64>>,
+    /// Per entry: the noise variance `σ_c²` of one component.
+    v: Vec<f64>,
+    /// Per entry: the RMS of the window.
+    rms: Vec<f64>,
+    /// Per axis (speed, excitation, length, log-depth) and component: the
+    /// leave-one-node-out residual's mean square relative to the component's mean square
+    /// over the defect entries.
+    pub(super) loo: [Vec<f64>; 4],
+    /// Per axis, entry and component: the leave-one-node-out squared residual
+    /// ([`Matcher::order_residuals`]).
+    r2: [Vec<Vec<f64>>; 4],
+    /// (shape, depth node, length node) → class, for the search.
+    grid: BTreeMap<(DefectShape, usize, usize), usize>,
+    /// The defect shapes of the grid, in order.
+    shapes: Vec<DefectShape>,
+}
+
+/// Axis of an interpolation-error estimate.
+#[derive(Debug, Clone, Copy)]
+enum Axis {
+    Speed = 0,
+    Excitation = 1,
+    Length = 2,
+    Depth = 3,
+}
+
+/// Mean square of the finite components of `y`.
+fn mean_square(y: &[f64]) -> f64 {
+    let (s, n) = y
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / n as f64
+    }
+}
+
+/// The order-line components of a feature vector (`NaN` where absent).
+fn order_components(names: &[String], v: &FeatureVector) -> Vec<f64> {
+    names.iter().map(|n| v.get(n).unwrap_or(f64::NAN)).collect()
+}
+
+impl OrderModel {
+    /// The model of `library` on `grid`, if it holds the order features.
+    pub(super) fn new(library: &SignatureLibrary, grid: &Grid) -> Option<Self> {
+        let bearing = library.feature_config().bearing?;
+        let header = library.header();
+        let bin_hz = header.sample_rate_hz / header.window_samples as f64;
+        let schema = library.schema();
+        let idx = |n: &str| schema.names.iter().position(|x| x == n);
+        let noise = idx("ord_bpfo_noise")?;
+        let rms_col = idx("rms")?;
+        let mut names = vec!["ord_bpfo_k1_amp".to_string()];
+        let mut order = vec![1];
+        idx(&names[0])?;
+        for k in 2..=20u32 {
+            let (re, im) = (format!("ord_bpfo_k{k}_re"), format!("ord_bpfo_k{k}_im"));
+            if idx(&re).is_none() || idx(&im).is_none() {
+                break;
+            }
+            names.push(re);
+            names.push(im);
+            order.extend([k, k]);
+        }
+        let cols: Vec<usize> = names.iter().filter_map(|n| idx(n)).collect();
+        let y = library
+            .entries()
+            .iter()
+            .map(|e| cols.iter().map(|&c| e.features.values()[c]).collect())
+            .collect();
+        let v = library
+            .entries()
+            .iter()
+            .map(|e| e.features.values()[noise].powi(2))
+            .collect();
+        let rms = library
+            .entries()
+            .iter()
+            .map(|e| e.features.values()[rms_col])
+            .collect();
+        let mut om = OrderModel {
+            bearing,
+            bin_hz,
+            names,
+            order,
+            y,
+            v,
+            rms,
+            loo: [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
+            r2: std::array::from_fn(|_| Vec::new()),
+            grid: class_grid(grid),
+            shapes: Vec::new(),
+        };
+        om.shapes = om.grid.keys().map(|k| k.0).collect();
+        om.shapes.dedup();
+        om.r2 = om.residuals(grid);
+        om.loo = om.loo_summary(grid);
+        Some(om)
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.names.len()
+    }
+}
+
+/// A class at the operating point: its interpolated components, their noise variance,
+/// the representative entry, the operating-point interpolation variance, and the
+/// length and depth residuals.
+#[derive(Debug, Clone)]
+struct ClassAt {
+    y: Vec<f64>,
+    v: f64,
+    rms: f64,
+    rep: usize,
+    model: Vec<f64>,
+    r2_length: Vec<f64>,
+    r2_depth: Vec<f64>,
+}
+
+/// One point of the (shape, length, depth) search.
+#[derive(Debug, Clone, Copy)]
+struct SearchPoint {
+    shape: DefectShape,
+    length_mm: f64,
+    depth_mm: f64,
+    /// χ² with the noise and the model error as variance.
+    d2: f64,
+}
+
+impl OrderModel {
+    /// Leave-one-node-out residuals of the order components on every axis, per entry:
+    /// `r²` of entry `i` on an axis is the squared difference between its components and
+    /// the linear interpolation of its two neighbours on that axis (log scale for depth).
+    /// An end node takes the residual of its inner neighbour; an axis of fewer than
+    /// three nodes has none (0).
+    fn residuals(&self, grid: &Grid) -> [Vec<Vec<f64>>; 4] {
+        let n = self.len();
+        let e = self.y.len();
+        let mut r2: [Vec<Vec<f64>>; 4] = std::array::from_fn(|_| vec![vec![f64::NAN; n]; e]);
+        let class_grid = &self.grid;
+        // The entry of the neighbour `k` on `axis` of entry (c, s, x, f).
+        let neighbour =
+            |axis: Axis, c: usize, s: usize, x: usize, f: usize, k: usize| -> Option<usize> {
+                match axis {
+                    Axis::Speed => grid.at.get(&(c, k, x, f)).copied(),
+                    Axis::Excitation => grid.at.get(&(c, s, k, f)).copied(),
+                    Axis::Length | Axis::Depth => {
+                        let cl = grid.classes[c];
+                        let li = find(&grid.lengths, cl.length_mm)?;
+                        let di = find(&grid.depths, cl.depth_mm)?;
+                        let key = if matches!(axis, Axis::Length) {
+                            (cl.shape, di, k)
+                        } else {
+                            (cl.shape, k, li)
+                        };
+                        class_grid
+                            .get(&key)
+                            .and_then(|&c2| grid.at.get(&(c2, s, x, f)))
+                            .copied()
+                    }
+                }
+            };
+        let depth_ln: Vec<f64> = grid.depths.iter().map(|d| d.ln()).collect();
+        for (&(c, s, x, f), &i) in &grid.at {
+            let cl = grid.classes[c];
+            if cl.shape == DefectShape::None {
+                continue;
+            }
+            let li = find(&grid.lengths, cl.length_mm).unwrap_or(0);
+            let di = find(&grid.depths, cl.depth_mm).unwrap_or(0);
+            for (axis, k, nodes) in [
+                (Axis::Speed, s, &grid.speeds),
+                (Axis::Excitation, x, &grid.excitations),
+                (Axis::Length, li, &grid.lengths),
+                (Axis::Depth, di, &depth_ln),
+            ] {
+                if nodes.len() < 3 {
+                    r2[axis as usize][i] = vec![0.0; n];
+                    continue;
+                }
+                // The interior node whose residual this entry takes.
+                let m = k.clamp(1, nodes.len() - 2);
+                let mid = if m == k {
+                    Some(i)
+                } else {
+                    neighbour(axis, c, s, x, f, m)
+                };
+                let (Some(mid), Some(a), Some(b)) = (
+                    mid,
+                    neighbour(axis, c, s, x, f, m - 1),
+                    neighbour(axis, c, s, x, f, m + 1),
+                ) else {
+                    continue;
+                };
+                let t = (nodes[m] - nodes[m - 1]) / (nodes[m + 1] - nodes[m - 1]);
+                for (j, out) in r2[axis as usize][i].iter_mut().enumerate() {
+                    let r = self.y[mid][j] - ((1.0 - t) * self.y[a][j] + t * self.y[b][j]);
+                    *out = if r.is_finite() { r * r } else { 0.0 };
+                }
+            }
+        }
+        for axis in &mut r2 {
+            for row in axis.iter_mut() {
+                for v in row.iter_mut() {
+                    if !v.is_finite() {
+                        *v = 0.0;
+                    }
+                }
+            }
+        }
+        r2
+    }
+
+    /// Summary of the residuals: per axis and component, the RMS residual over the
+    /// defect entries relative to their components' RMS.
+    fn loo_summary(&self, grid: &Grid) -> [Vec<f64>; 4] {
+        let n = self.len();
+        std::array::from_fn(|axis| {
+            (0..n)
+                .map(|j| {
+                    let (mut num, mut den) = (0.0, 0.0);
+                    for (&(c, _, _, _), &i) in &grid.at {
+                        if grid.classes[c].shape == DefectShape::None {
+                            continue;
+                        }
+                        let ms = mean_square(&self.y[i]);
+                        if ms.is_finite() {
+                            num += self.r2[axis][i][j];
+                            den += ms;
+                        }
+                    }
+                    if den > 0.0 {
+                        num / den
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+    }
+
+    /// The order-line match (module documentation, "Order-line likelihood").
+    #[allow(clippy::too_many_lines)]
+    pub(super) fn estimate(
+        &self,
+        grid: &Grid,
+        config: &MatcherConfig,
+        query: &Query<'_>,
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
+        let (yq, vq, rms_q) = (query.y, query.noise_var, query.rms);
+        let [bs, be, bf] = grid.brackets(op)?;
+        let n = self.len();
+        // Components the excitation's lines took: an order within two bins of one of the
+        // first three harmonics of the excitation is not measured (features::orders).
+        let bpfo = self
+            .bearing
+            .fault_frequencies(op.speed_rad_s / (2.0 * std::f64::consts::PI))
+            .bpfo_hz;
+        let df = self.bin_hz;
+        let mask: Vec<bool> = (0..n)
+            .map(|j| {
+                let f = f64::from(self.order[j]) * bpfo;
+                yq[j].is_finite()
+                    && (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df)
+            })
+            .collect();
+        let nu = mask.iter().filter(|&&m| m).count();
+        if nu == 0 {
+            return Err(MatchError::Library(
+                "no order line of the record can be compared (all beyond Nyquist or under the excitation's lines)".into(),
+            ));
+        }
+        // The weight of the interpolation variance on each bracketed operating axis:
+        // 4·(t(1−t))², a quarter of the leave-one-node-out residual at mid-cell (the
+        // residual at twice the spacing, for an error growing as the square of it, is 16
+        // times the mid-cell error's square: a margin of 2 in amplitude).
+        let g_op: Vec<(Axis, f64)> = [(&bs, Axis::Speed), (&be, Axis::Excitation)]
+            .iter()
+            .filter(|(b, _)| b.len() == 2)
+            .map(|(b, a)| (*a, 4.0 * (b[0].1 * b[1].1).powi(2)))
+            .collect();
+        // Every class at the operating point.
+        let mut yc: Vec<Option<ClassAt>> = Vec::with_capacity(grid.classes.len());
+        'class: for c in 0..grid.classes.len() {
+            let mut at = ClassAt {
+                y: vec![0.0; n],
+                v: 0.0,
+                rms: 0.0,
+                rep: 0,
+                model: vec![0.0; n],
+                r2_length: vec![0.0; n],
+                r2_depth: vec![0.0; n],
+            };
+            let mut best_w = -1.0;
+            for &(s, ws) in &bs {
+                for &(e, we) in &be {
+                    for &(f, wf) in &bf {
+                        let w = ws * we * wf;
+                        let Some(&i) = grid.at.get(&(c, s, e, f)) else {
+                            yc.push(None);
+                            continue 'class;
+                        };
+                        if w > best_w {
+                            best_w = w;
+                            at.rep = i;
+                        }
+                        for j in 0..n {
+                            at.y[j] += w * self.y[i][j];
+                            at.r2_length[j] += w * self.r2[Axis::Length as usize][i][j];
+                            at.r2_depth[j] += w * self.r2[Axis::Depth as usize][i][j];
+                            for &(axis, g) in &g_op {
+                                at.model[j] += w * g * self.r2[axis as usize][i][j];
+                            }
+                        }
+                        at.v += w * self.v[i];
+                        at.rms += w * self.rms[i];
+                    }
+                }
+            }
+            yc.push(Some(at));
+        }
+        // χ² of the record against components `y` with component variances `var(j)`
+        // (noise of the record and of the library, and model error).
+        let d2 = |y: &[f64], var: &dyn Fn(usize) -> f64| -> f64 {
+            let mut s = 0.0;
+            for j in 0..n {
+                if !mask[j] {
+                    continue;
+                }
+                let d = yq[j] - y[j];
+                if !d.is_finite() {
+                    continue;
+                }
+                s += d * d / var(j).max(f64::MIN_POSITIVE);
+            }
+            s
+        };
+        let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq + c.v + c.model[j]);
+        let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
+        let d2_healthy = healthy.map_or(f64::INFINITY, node_d2);
+        let level_ratio = healthy.map_or(f64::NAN, |h| rms_q / h.rms);
+
+        // The (shape, length, depth) search over the bilinear interpolation of the nodes.
+        let (class_grid, shapes) = (&self.grid, &self.shapes);
+        let (nl, nd) = (grid.lengths.len(), grid.depths.len());
+        const LENGTH_STEPS: usize = 10;
+        const DEPTH_STEPS: usize = 4;
+        let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
+        let mut points: Vec<SearchPoint> = Vec::new();
+        for &shape in shapes {
+            for a in 0..steps(nl, LENGTH_STEPS) {
+                let (li, t) = if nl > 1 {
+                    (
+                        (a / LENGTH_STEPS).min(nl - 2),
+                        (a as f64 / LENGTH_STEPS as f64) - (a / LENGTH_STEPS).min(nl - 2) as f64,
+                    )
+                } else {
+                    (0, 0.0)
+                };
+                for b in 0..steps(nd, DEPTH_STEPS) {
+                    let (di, u) = if nd > 1 {
+                        (
+                            (b / DEPTH_STEPS).min(nd - 2),
+                            (b as f64 / DEPTH_STEPS as f64) - (b / DEPTH_STEPS).min(nd - 2) as f64,
+                        )
+                    } else {
+                        (0, 0.0)
+                    };
+                    let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
+                        let l = (li + dl).min(nl - 1);
+                        let d = (di + dd).min(nd - 1);
+                        class_grid.get(&(shape, d, l)).and_then(|&c| yc[c].as_ref())
+                    };
+                    let (Some(c00), Some(c10), Some(c01), Some(c11)) =
+                        (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
+                    else {
+                        continue;
+                    };
+                    let cs = [c00, c10, c01, c11];
+                    let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
+                    let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
+                    // The bilinear mix of the corners, inline (the hot loop of the search).
+                    let v = vq + cs.iter().zip(&w).map(|(c, w)| w * c.v).sum::<f64>();
+                    // χ² with the model error as variance, without the Gaussian
+                    // likelihood's ln(var) term: the interpolation error is systematic,
+                    // not random, and that term (measured: `feeddiag eval --seed 7`)
+                    // pulls every estimate onto the nodes, where it vanishes: the median
+                    // length error rose from 0.09 to 0.14 mm and the coverage fell from
+                    // 93 % to 72 %.
+                    let mut chi2 = 0.0;
+                    for j in 0..n {
+                        if !mask[j] {
+                            continue;
+                        }
+                        let (mut yj, mut var) = (0.0, v);
+                        for (c, &wc) in cs.iter().zip(&w) {
+                            yj += wc * c.y[j];
+                            var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
+                        }
+                        let d = yq[j] - yj;
+                        if d.is_finite() {
+                            chi2 += d * d / var.max(f64::MIN_POSITIVE);
+                        }
+                    }
+                    let length_mm = if nl > 1 {
+                        grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
+                    } else {
+                        grid.lengths[0]
+                    };
+                    let depth_mm = if nd > 1 {
+                        (grid.depths[di].ln() + u * (grid.depths[di + 1] / grid.depths[di]).ln())
+                            .exp()
+                    } else {
+                        grid.depths[0]
+                    };
+                    points.push(SearchPoint {
+                        shape,
+                        length_mm,
+                        depth_mm,
+                        d2: chi2,
+                    });
+                }
+            }
+        }
+        // The estimate: the least χ² with the model error. (By the noise alone, the
+        // systematic interpolation error between the nodes biases it: measured with
+        // `feeddiag eval --seed 7`, the median length error doubled, 0.08 → 0.16 mm.)
+        let best = points.iter().copied().min_by(|a, b| a.d2.total_cmp(&b.d2));
+        let d2_least = points.iter().map(|p| p.d2).fold(f64::INFINITY, f64::min);
+        let threshold = chi2_isf(nu as f64, config.false_alarm);
+        let defect = d2_healthy > threshold && best.is_some();
+        let d2_min = d2_least.min(d2_healthy);
+        // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
+        let weight = |d: f64| (-(d - d2_min) / 2.0).exp();
+        let shape_best = |s: DefectShape| {
+            points
+                .iter()
+                .filter(|p| p.shape == s)
+                .map(|p| p.d2)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let w_healthy = weight(d2_healthy);
+        let w_shapes: f64 = shapes.iter().map(|&s| weight(shape_best(s))).sum();
+        let total = w_healthy + w_shapes;
+        let healthy_share = if total > 0.0 { w_healthy / total } else { 1.0 };
+        let delta = config.interval_chi2;
+        let (length_mm, depth_mm, shape, shape_share, band_size, d2_fit, dof_fit) = match best {
+            Some(b) if defect => {
+                // The 95 % set: every point the record does not reject (χ² with the model
+                // error below the 95 % point of χ²_dof), and at least those within
+                // `interval_chi2` of the least χ²; the estimate itself always.
+                let cut = chi2_isf(nu as f64, 0.05).max(d2_least + delta);
+                let band: Vec<&SearchPoint> = points
+                    .iter()
+                    .filter(|p| {
+                        p.d2 <= cut
+                            || (p.length_mm == b.length_mm
+                                && p.depth_mm == b.depth_mm
+                                && p.shape == b.shape)
+                    })
+                    .collect();
+                let (l_lo, l_hi) = band.iter().fold((f64::INFINITY, 0.0f64), |(a, c), p| {
+                    (a.min(p.length_mm), c.max(p.length_mm))
+                });
+                let (d_lo, d_hi) = band.iter().fold((f64::INFINITY, 0.0f64), |(a, c), p| {
+                    (a.min(p.depth_mm), c.max(p.depth_mm))
+                });
+                let deepest = *grid.depths.last().unwrap_or(&d_hi);
+                let saturated = d_hi >= deepest * (1.0 - 1e-9);
+                // The band's edges lie between search points: one search step out.
+                let step = |nodes: &[f64], x: f64, per: usize, log: bool| -> f64 {
+                    let k = nodes
+                        .iter()
+                        .rposition(|&a| a <= x * (1.0 + 1e-12))
+                        .unwrap_or(0);
+                    let k = k.min(nodes.len().saturating_sub(2));
+                    match nodes.get(k + 1) {
+                        Some(&b) if log => (b / nodes[k]).ln() / per as f64,
+                        Some(&b) => (b - nodes[k]) / per as f64,
+                        None => 0.0,
+                    }
+                };
+                let (l_first, l_last) = (grid.lengths[0], *grid.lengths.last().unwrap_or(&l_hi));
+                let l_lo = (l_lo - step(&grid.lengths, l_lo, LENGTH_STEPS, false)).max(l_first);
+                let l_hi = (l_hi + step(&grid.lengths, l_hi, LENGTH_STEPS, false)).min(l_last);
+                let d_lo = (d_lo * (-step(&grid.depths, d_lo, DEPTH_STEPS, true)).exp())
+                    .max(grid.depths[0]);
+                let d_hi = (d_hi * step(&grid.depths, d_hi, DEPTH_STEPS, true).exp()).min(deepest);
+                let share = weight(shape_best(b.shape)) / w_shapes.max(f64::MIN_POSITIVE);
+                (
+                    Interval {
+                        estimate: b.length_mm,
+                        low: l_lo,
+                        high: l_hi,
+                    },
+                    DepthInterval {
+                        estimate: b.depth_mm,
+                        low: d_lo,
+                        high: d_hi,
+                        saturated,
+                    },
+                    b.shape.name(),
+                    share,
+                    band.len(),
+                    b.d2,
+                    // Length, depth and shape fitted.
+                    nu.saturating_sub(2).max(1),
+                )
+            }
+            _ => (
+                Interval::NONE,
+                DepthInterval::NONE,
+                "none",
+                healthy_share,
+                1,
+                d2_healthy,
+                nu,
+            ),
+        };
+        let p_fit = chi2_sf(dof_fit as f64, d2_fit);
+        let level_ok = level_ratio.is_finite()
+            && level_ratio <= config.level_tolerance
+            && level_ratio >= 1.0 / config.level_tolerance;
+        // Evidence: the nodes nearest in D².
+        let mut node_d2: Vec<(usize, usize, f64)> = yc
+            .iter()
+            .enumerate()
+            .filter_map(|(c, x)| x.as_ref().map(|a| (c, a.rep, node_d2(a))))
+            .collect();
+        node_d2.sort_by(|a, b| a.2.total_cmp(&b.2));
+        let nearest = node_d2
+            .iter()
+            .take(config.nearest)
+            .map(|&(c, rep, d)| {
+                let k = grid.classes[c];
+                Neighbour {
+                    index: rep,
+                    distance: d.sqrt(),
+                    shape: k.shape.name(),
+                    length_mm: k.length_mm,
+                    depth_mm: k.depth_mm,
+                }
+            })
+            .collect();
+        Ok(Estimate {
+            defect,
+            shape,
+            shape_share,
+            healthy_share,
+            length_mm,
+            depth_mm,
+            match_quality: if level_ok { p_fit } else { 0.0 },
+            no_match: p_fit < config.no_match_p || !level_ok,
+            best_distance: d2_fit.sqrt(),
+            band_size,
+            nearest,
+            statistic: Some(OrderStatistic {
+                chi2_healthy: d2_healthy,
+                chi2_best: d2_fit,
+                dof: nu,
+                threshold,
+                level_ratio,
+            }),
+        })
+    }
+}
+
+/// (shape, depth node, length node) → class.
+fn class_grid(grid: &Grid) -> BTreeMap<(DefectShape, usize, usize), usize> {
+    let mut g = BTreeMap::new();
+    for (c, cl) in grid.classes.iter().enumerate() {
+        if cl.shape == DefectShape::None {
+            continue;
+        }
+        if let (Some(d), Some(l)) = (
+            find(&grid.depths, cl.depth_mm),
+            find(&grid.lengths, cl.length_mm),
+        ) {
+            g.insert((cl.shape, d, l), c);
+        }
+    }
+    g
+}
