@@ -350,7 +350,10 @@ fn bad_flags_are_refused_naming_the_flag() {
                 a.extend(["--quantity", "velocity"]);
                 a
             },
-            &["--quantity", "Velocity"],
+            &[
+                "--quantity",
+                "the record is velocity but the library holds displacement",
+            ],
         ),
         (
             vec!["stream", "--library", LIB, "--speed", "16", "--freq", "120"],

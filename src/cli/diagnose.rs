@@ -23,24 +23,21 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use serde_json::json;
 
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::features::classify;
 use super::input::InputArgs;
-use super::matching::{
-    library_diagnoser, library_summary_json, library_window_json, LibraryDiagnoser, LibraryRequest,
-};
-use super::stream::{
-    diagnosis_schema, make_diagnoser, stream_error, summary_json, summary_schema, window_json,
-    WindowArgs, DIAGNOSIS_SCHEMA_NAME, READ_CHUNK, SUMMARY_SCHEMA_NAME,
-};
+use super::matching::{library_diagnoser, LibraryDiagnoser, LibraryRequest};
+use super::stream::{make_diagnoser, stream_error, WindowArgs, READ_CHUNK};
 use feeddiag::atomic::write_atomic;
 use feeddiag::diagnose::bearing::DiagnosisConfig;
 use feeddiag::diagnose::matcher::Estimate;
 use feeddiag::diagnose::plot::envelope_svg;
 use feeddiag::diagnose::stream::{
-    BearingEstimator, StreamingDiagnoser, WindowEstimate, WindowEstimator, WindowReport,
+    BearingEstimator, StreamingDiagnoser, WindowEstimator, WindowReport,
+};
+use feeddiag::documents::{
+    self, diagnosis_schema, summary_schema, DIAGNOSIS_SCHEMA_NAME, SUMMARY_SCHEMA_NAME,
 };
 use feeddiag::io::mcap_write::meta_map;
 use feeddiag::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
@@ -107,7 +104,7 @@ fn run_stream<W: std::io::Write>(
     let mut buf = Vec::with_capacity(READ_CHUNK);
     let mut put = |reports: Vec<_>, mcap: &mut Option<&mut McapSink<'_, W>>| -> Result<()> {
         for r in &reports {
-            let v = window_json(r);
+            let v = documents::bearing_window(r);
             if let Some(m) = mcap.as_mut() {
                 let t = m.vibration.time_ns(r.start_sample);
                 m.writer.write_json(m.diagnosis, t, &v)?;
@@ -214,7 +211,11 @@ pub fn run(args: &Args) -> Result<()> {
                     failure = Some(e);
                     return Err(std::io::Error::other("input failed"));
                 }
-                let summary = summary_json(&diag.summary(), meta.sample_rate_hz, src.warnings());
+                let summary = documents::bearing_summary(
+                    &diag.summary(),
+                    meta.sample_rate_hz,
+                    src.warnings(),
+                );
                 let end = ch.time_ns(diag.samples_pushed());
                 mw.write_json(sid, end, &summary)?;
                 dmeta.insert(
@@ -296,25 +297,17 @@ pub fn run(args: &Args) -> Result<()> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
-        let doc = json!({
-            "file": path.display().to_string(),
-            "channel": meta.channel,
-            "bearing": bearing_name,
-            "fault": fault,
-            "confidence": confidence,
-            "severity": d.severity,
-            "evidence": d.evidence,
-            "shaft_speed_hz": d.shaft_speed_hz,
-            "fault_frequencies_hz": d.fault_frequencies,
-            "kurtosis": d.time.kurtosis,
-            "rms": d.time.rms,
-            "method": d.method,
-            "warnings": warnings,
-            "window_s": args.window.window_s,
-            "representative_window": rep.window,
-            "windows": windows,
-            "summary": summary_json(&summary, meta.sample_rate_hz, src.warnings()),
-        });
+        let file = path.display().to_string();
+        let ctx = documents::BearingDiagnosisContext {
+            file: &file,
+            meta: &meta,
+            bearing: &bearing_name,
+            window_s: args.window.window_s,
+            warnings: &warnings,
+            source_warnings: src.warnings(),
+        };
+        let doc = documents::bearing_diagnosis(&ctx, &summary, windows)
+            .ok_or_else(|| super::Internal("a finished stream without a window".into()))?;
         serde_json::to_writer(&mut out, &doc)?;
         writeln!(out)?;
     } else {
@@ -387,7 +380,7 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
     let mut buf = Vec::with_capacity(READ_CHUNK);
     let mut put = |reports: Vec<WindowReport<Estimate>>| {
         if args.json {
-            windows.extend(reports.iter().map(library_window_json));
+            windows.extend(reports.iter().map(documents::library_window));
         }
     };
     loop {
@@ -407,45 +400,23 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         .with_context(|| format!("'{}'", path.display()))?;
     put(reports);
     let summary = diag.summary();
-    let Some(rep) = summary.representative.clone() else {
-        return Err(super::Internal("a finished stream without a window".into()).into());
-    };
     warnings.extend(src.warnings().iter().cloned());
-    // All windows matched together where the library allows it (order-line model), else
-    // the representative window.
-    let (e, basis) = match &summary.combined {
-        Some(c) => (c, "all windows combined"),
-        None => (&rep.estimate, "representative window"),
+    let Some((e, basis)) = documents::library_verdict(&summary) else {
+        return Err(super::Internal("a finished stream without a window".into()).into());
     };
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
-        let doc = json!({
-            "file": path.display().to_string(),
-            "library": lib_path.display().to_string(),
-            "operating_point": op,
-            "defect": e.defect,
-            "shape": e.shape,
-            "shape_share": e.shape_share,
-            "length_mm": e.length_mm,
-            "depth_mm": e.depth_mm,
-            "match_quality": e.match_quality,
-            "no_match": e.no_match,
-            "best_distance": e.best_distance,
-            "nearest": e.nearest,
-            "statistic": e.statistic,
-            "estimate_basis": basis,
-            // The verdict of the estimate above (`healthy`, a shape or `no_match`); the
-            // windows' vote is in `summary`.
-            "verdict": e.class(),
-            "confidence": e.confidence(),
-            "representative_window": rep.window,
-            "windows": windows,
-            "window_count": summary.running.windows,
-            "quantities": summary.running.quantities,
-            "warnings": warnings,
-            "summary": library_summary_json(&summary, meta.sample_rate_hz, &op, &warnings),
-        });
+        let (file, library) = (path.display().to_string(), lib_path.display().to_string());
+        let ctx = documents::LibraryDiagnosisContext {
+            file: &file,
+            library: &library,
+            operating_point: &op,
+            sample_rate_hz: meta.sample_rate_hz,
+            warnings: &warnings,
+        };
+        let doc = documents::library_diagnosis(&ctx, &summary, windows)
+            .ok_or_else(|| super::Internal("a finished stream without a window".into()))?;
         serde_json::to_writer(&mut out, &doc)?;
         writeln!(out)?;
     } else {

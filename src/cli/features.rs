@@ -1,14 +1,13 @@
 //! `feeddiag features FILE`: every feature of a recorded or simulated file.
 
 use anyhow::{Context, Result};
-use serde_json::{json, Map, Value};
 
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::input::InputArgs;
+use feeddiag::documents;
 use feeddiag::features::{BandChoice, FeatureConfig, FeatureError, FeatureExtractor};
 use feeddiag::io::read_record;
-use feeddiag::signal::window::WindowKind;
-use feeddiag::signal::{AmplitudeSpectrumPlan, SignalError, SpectralKurtosisPlan, WelchPlan};
+use feeddiag::signal::SignalError;
 
 /// Features of one file: time features in the record's units, the kurtogram band, and
 /// with a bearing and a shaft speed the envelope metrics at its fault frequencies.
@@ -41,27 +40,6 @@ pub struct Args {
     /// Print one JSON document.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The spectra of `x` at `fs` as JSON, each `{resolution_hz, values}`; a spectrum the
-/// record is too short for is `null`.
-fn spectra_json(x: &[f64], fs: f64, envelope: &[f64], envelope_df: f64) -> Result<Value> {
-    let amp = AmplitudeSpectrumPlan::new(x.len(), fs, WindowKind::Hann)
-        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "window": "hann", "values": p.process(x)?})))
-        .ok();
-    let seg = x.len().min(4096);
-    let welch = WelchPlan::new(seg, fs)
-        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "segment_len": seg, "values": p.process(x)?})))
-        .ok();
-    let sk = SpectralKurtosisPlan::new(256, fs)
-        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "frame_len": 256, "values": p.process(x)?})))
-        .ok();
-    Ok(json!({
-        "amplitude_spectrum": amp,
-        "welch_psd": welch,
-        "spectral_kurtosis": sk,
-        "envelope_spectrum": {"resolution_hz": envelope_df, "values": envelope},
-    }))
 }
 
 /// Parse `--band`.
@@ -135,45 +113,14 @@ pub fn run(args: &Args) -> Result<()> {
         }
         return Ok(());
     }
-    let mut doc = Map::new();
-    doc.insert("file".into(), json!(path.display().to_string()));
-    doc.insert("channel".into(), json!(record.meta.channel));
-    doc.insert("units".into(), json!(record.meta.units.symbol()));
-    doc.insert("sample_rate_hz".into(), json!(record.meta.sample_rate_hz));
-    doc.insert("samples".into(), json!(record.len()));
-    doc.insert("duration_s".into(), json!(record.duration_s()));
-    doc.insert("shaft_speed_hz".into(), json!(a.shaft_speed_hz));
-    doc.insert("bearing".into(), json!(bearing.as_ref().map(|b| &b.0)));
-    let mut units = Map::new();
-    for (name, value, unit) in features.iter() {
-        doc.insert(name.to_string(), json!(value));
-        units.insert(name.to_string(), json!(unit));
-    }
-    doc.insert("feature_units".into(), Value::Object(units));
-    doc.insert("features".into(), serde_json::to_value(&features)?);
-    doc.insert("fault_frequencies_hz".into(), json!(a.fault_frequencies));
-    doc.insert(
-        "envelope".into(),
-        json!({
-            "band": a.band,
-            "band_source": a.band_source,
-            "prewhitened": a.prewhitened,
-            "resolution_hz": a.envelope_resolution_hz,
-            "series": a.series,
-        }),
-    );
-    doc.insert("kurtogram".into(), json!(a.kurtogram));
-    doc.insert("warnings".into(), json!(record.meta.warnings));
-    if args.spectra {
-        let spectra = spectra_json(
-            &record.samples,
-            record.meta.sample_rate_hz,
-            &a.envelope_spectrum,
-            a.envelope_resolution_hz,
-        )?;
-        doc.insert("spectra".into(), spectra);
-    }
-    serde_json::to_writer(&mut out, &Value::Object(doc))?;
+    let file = path.display().to_string();
+    let ctx = documents::FeaturesContext {
+        file: &file,
+        bearing: bearing.as_ref().map(|b| b.0.as_str()),
+        spectra: args.spectra,
+    };
+    let doc = documents::features(&ctx, &record, &features, a)?;
+    serde_json::to_writer(&mut out, &doc)?;
     writeln!(out)?;
     Ok(())
 }

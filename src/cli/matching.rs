@@ -1,19 +1,19 @@
 //! Signature-library matching as `diagnose FILE --library` and `stream --library` share
-//! it: the operating point from the flags or else the source's metadata, the checks
-//! against the library (rate, window, grid, quantity), the diagnoser, and the JSON of a
-//! window and of the summary.
+//! it: the flags turned into a [`feeddiag::diagnose::session::LibraryRequest`], and the
+//! engine's set-up refusals worded in flags. The JSON documents are
+//! [`feeddiag::documents`]'.
 
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
 
 use super::common::SpeedArgs;
 use super::stream::{stream_error, WindowArgs};
-use feeddiag::diagnose::matcher::{Estimate, MatchError, Matcher, OperatingPoint};
-use feeddiag::diagnose::stream::{StreamConfig, StreamSummary, StreamingDiagnoser, WindowReport};
+use feeddiag::diagnose::matcher::{Matcher, OperatingPoint};
+use feeddiag::diagnose::session::{self, Origin, RequestField, SessionError};
+use feeddiag::diagnose::stream::StreamingDiagnoser;
 use feeddiag::library::SignatureLibrary;
-use feeddiag::record::{RecordMeta, Units};
+use feeddiag::record::RecordMeta;
 use feeddiag::simulate::Quantity;
 
 /// What the command line says about the matching.
@@ -55,9 +55,8 @@ pub(crate) fn positive(flag: &str, v: Option<f64>) -> Result<Option<f64>> {
 }
 
 /// Load the library and plan the diagnoser for a source with metadata `meta`, named
-/// `source` in messages (a file name, `stdin`). The operating point: `--speed/--rpm`,
-/// `--freq`, `--force` or else the source's metadata (shaft speed, excitation); the
-/// quantity: `--quantity`, else the source's units, else the library's (with a warning).
+/// `source` in messages (a file name, `stdin`), through
+/// [`feeddiag::diagnose::session::library_session`], wording its refusals in flags.
 ///
 /// # Errors
 /// Every refusal names the flag or the file: an unreadable library (`--library`), an
@@ -72,162 +71,96 @@ pub(crate) fn library_diagnoser(
     let lib_path = req.library;
     let library = SignatureLibrary::load(lib_path)
         .with_context(|| format!("--library '{}'", lib_path.display()))?;
-    let header = library.header();
-    let matcher = Matcher::new(&library)
-        .map_err(|e| anyhow::anyhow!("--library '{}': {e}", lib_path.display()))?;
-    let speed_hz = req.speed.shaft_hz()?.or(meta.shaft_speed_hz);
-    let freq = positive("--freq", req.freq)?.or(meta.excitation.as_ref().map(|e| e.frequency_hz));
-    let force = positive("--force", req.force)?.or(meta.excitation.as_ref().map(|e| e.force_n));
-    let mut warnings = meta.warnings.clone();
-    // A flag that contradicts the file's own metadata: the order lines sit at multiples
-    // of BPFO, so a speed off by a few tenths of a per cent moves the higher orders off
-    // their lines and the diagnosis is wrong, not just less sure.
-    let differs = |a: f64, b: f64, tol: f64| (a - b).abs() > tol * b.abs();
-    if let (Some(given), Some(file)) = (req.speed.shaft_hz()?, meta.shaft_speed_hz) {
-        if differs(given, file, 0.002) {
-            warnings.push(format!(
-                "'{source}': the speed given ({:.4} rad/s) differs from the file's metadata ({:.4} rad/s) by {:.1} %; the library diagnosis needs the speed to about 0.2 %",
-                given * 2.0 * std::f64::consts::PI,
-                file * 2.0 * std::f64::consts::PI,
-                100.0 * (given / file - 1.0)
-            ));
-        }
-    }
-    if let (Some(given), Some(e)) = (req.freq, meta.excitation.as_ref()) {
-        if differs(given, e.frequency_hz, 1e-3) {
-            warnings.push(format!(
-                "'{source}': --freq {given} Hz differs from the file's metadata ({} Hz)",
-                e.frequency_hz
-            ));
-        }
-    }
-    let quantity = match (req.quantity, &meta.units) {
-        (Some(q), _) => q,
-        (None, Units::Metre) => Quantity::Displacement,
-        (None, Units::MetrePerSecond) => Quantity::Velocity,
-        (None, Units::MetrePerSecondSquared) => Quantity::Acceleration,
-        (None, _) => {
-            warnings.push(format!(
-                "'{source}': its units do not say what the samples are; taken as the library's {:?} (--quantity to state it)",
-                header.quantity
-            ));
-            header.quantity
-        }
-    };
-    let (Some(speed_hz), Some(freq), Some(force)) = (speed_hz, freq, force) else {
-        bail!(
-            "'{source}': the operating point is incomplete (its metadata lacks it; expected --speed W or --rpm R, --freq HZ and --force N)"
-        );
-    };
-    if (meta.sample_rate_hz - header.sample_rate_hz).abs() > 1e-9 * header.sample_rate_hz {
-        let given = match req.fs {
-            Some(fs) if fs == meta.sample_rate_hz => format!("--fs {fs}"),
-            _ => format!("'{source}': sampled at {} Hz", meta.sample_rate_hz),
-        };
-        bail!(
-            "{given}: the library's entries are at {} Hz (resample, or use a library built at this rate)",
-            header.sample_rate_hz
-        );
-    }
-    let lib_window_s = header.window_samples as f64 / header.sample_rate_hz;
-    if (req.window.window_s - 1.0).abs() > 1e-12
-        && (req.window.window_s - lib_window_s).abs() > 1e-9
-    {
-        bail!(
-            "--window {} s: the library's entries are windows of {lib_window_s} s",
-            req.window.window_s
-        );
-    }
-    let op = OperatingPoint {
-        speed_rad_s: speed_hz * 2.0 * std::f64::consts::PI,
-        excitation_hz: freq,
-        force_n: force,
-        quantity,
-    };
-    // Refuse an operating point outside the grid before reading a sample, naming where
-    // the value came from.
-    if let Err(e) = matcher.check_operating_point(&op) {
-        let origin = match &e {
-            MatchError::OutsideGrid { what, .. } => {
-                let (flag, given) = if what.starts_with("speed") {
-                    match (req.speed.rpm, req.speed.speed) {
-                        (Some(r), _) => ("--rpm", Some(r)),
-                        (None, w) => ("--speed", w),
-                    }
-                } else if what.starts_with("excitation") {
-                    ("--freq", req.freq)
-                } else {
-                    ("--force", req.force)
-                };
-                match given {
-                    Some(v) => format!("'{source}': {flag} {v}"),
-                    None => format!(
-                        "'{source}': the operating point of its metadata ({flag} to override)"
-                    ),
-                }
-            }
-            MatchError::Quantity { .. } => match req.quantity {
-                Some(_) => format!("'{source}': --quantity"),
-                None => format!("'{source}': the quantity of its units (--quantity to state it)"),
-            },
-            _ => format!("'{source}'"),
-        };
-        bail!("{origin}: {e}");
-    }
-    let cfg = StreamConfig {
-        window_s: lib_window_s,
+    let request = session::LibraryRequest {
+        shaft_speed_hz: req.speed.shaft_hz()?,
+        excitation_hz: positive("--freq", req.freq)?,
+        force_n: positive("--force", req.force)?,
+        quantity: req.quantity,
+        // `--window` has a default (1 s): only another value is a request.
+        window_s: ((req.window.window_s - 1.0).abs() > 1e-12).then_some(req.window.window_s),
         hop_s: req.window.hop_s,
     };
-    let diag = StreamingDiagnoser::new(meta.clone(), cfg, matcher.at(op))
-        .map_err(stream_error)
-        .with_context(|| format!("'{source}'"))?;
-    Ok(LibraryDiagnoser { diag, op, warnings })
+    match session::library_session(&library, &request, meta, source) {
+        Ok(s) => Ok(LibraryDiagnoser {
+            diag: s.diagnoser,
+            op: s.operating_point,
+            warnings: s.warnings,
+        }),
+        Err(e) => Err(session_error(e, req, lib_path, meta, source)),
+    }
 }
 
-/// The JSON of one matched window: the same for `stream --library` lines and
-/// `diagnose --library --json` `windows`.
-pub(crate) fn library_window_json(r: &WindowReport<Estimate>) -> Value {
-    json!({
-        "type": "window",
-        "window": r.window,
-        "start_sample": r.start_sample,
-        "samples": r.samples,
-        "start_time_s": r.start_time_s,
-        "duration_s": r.duration_s,
-        "estimate": r.estimate,
-        "running": r.running,
-        "combined": r.combined,
-    })
+/// The flag of a request field, and the value the command line gave it.
+fn flag_of(field: RequestField, req: &LibraryRequest<'_>) -> (&'static str, Option<f64>) {
+    match field {
+        RequestField::Speed => match (req.speed.rpm, req.speed.speed) {
+            (Some(r), _) => ("--rpm", Some(r)),
+            (None, w) => ("--speed", w),
+        },
+        RequestField::Excitation => ("--freq", req.freq),
+        RequestField::Force => ("--force", req.force),
+        RequestField::Quantity => ("--quantity", None),
+        RequestField::SampleRate => ("--fs", req.fs),
+        RequestField::Window => ("--window", Some(req.window.window_s)),
+    }
 }
 
-/// The JSON of the summary line of `stream --library` (and `diagnose --library --json`'s
-/// `summary`): the running estimate, with the size estimate of the verdict's class, and
-/// the representative window's estimate.
-pub(crate) fn library_summary_json(
-    s: &StreamSummary<Estimate>,
-    sample_rate_hz: f64,
-    op: &OperatingPoint,
-    warnings: &[String],
-) -> Value {
-    let r = &s.running;
-    json!({
-        "type": "summary",
-        "samples": s.samples,
-        "sample_rate_hz": sample_rate_hz,
-        "operating_point": op,
-        "windows": r.windows,
-        "window_samples": s.window_samples,
-        "hop_samples": s.hop_samples,
-        "unanalysed_tail_samples": s.unanalysed_tail_samples,
-        "verdict": r.class,
-        "confidence": r.confidence,
-        "vote_share": r.vote_share,
-        "share_interval": r.share_interval,
-        "classes": r.classes,
-        "quantities": r.quantities,
-        "representative_window": s.representative.as_ref().map(|w| w.window),
-        "representative": s.representative.as_ref().map(|w| &w.estimate),
-        "combined": s.combined,
-        "warnings": warnings,
-    })
+/// A set-up refusal in the command line's words.
+fn session_error(
+    e: SessionError,
+    req: &LibraryRequest<'_>,
+    lib_path: &Path,
+    meta: &RecordMeta,
+    source: &str,
+) -> anyhow::Error {
+    match e {
+        SessionError::NotPositive { field, value } => {
+            anyhow::anyhow!("{} {value} (expected a finite value > 0)", flag_of(field, req).0)
+        }
+        SessionError::Incomplete { .. } => anyhow::anyhow!(
+            "'{source}': the operating point is incomplete (its metadata lacks it; expected --speed W or --rpm R, --freq HZ and --force N)"
+        ),
+        SessionError::SampleRate { library, .. } => {
+            let given = match req.fs {
+                Some(fs) if fs == meta.sample_rate_hz => format!("--fs {fs}"),
+                _ => format!("'{source}': sampled at {} Hz", meta.sample_rate_hz),
+            };
+            anyhow::anyhow!(
+                "{given}: the library's entries are at {library} Hz (resample, or use a library built at this rate)"
+            )
+        }
+        SessionError::Window { got, library } => {
+            anyhow::anyhow!("--window {got} s: the library's entries are windows of {library} s")
+        }
+        SessionError::Match {
+            field: None,
+            source: m,
+            ..
+        } => anyhow::anyhow!("--library '{}': {m}", lib_path.display()),
+        SessionError::Match {
+            field: Some(field),
+            origin,
+            source: m,
+        } => {
+            let origin = match (field, origin) {
+                (RequestField::Quantity, Origin::Given) => format!("'{source}': --quantity"),
+                (RequestField::Quantity, Origin::Metadata) => {
+                    format!("'{source}': the quantity of its units (--quantity to state it)")
+                }
+                (f, Origin::Given) => {
+                    let (flag, given) = flag_of(f, req);
+                    match given {
+                        Some(v) => format!("'{source}': {flag} {v}"),
+                        None => format!("'{source}': {flag}"),
+                    }
+                }
+                (f, Origin::Metadata) => format!(
+                    "'{source}': the operating point of its metadata ({} to override)",
+                    flag_of(f, req).0
+                ),
+            };
+            anyhow::anyhow!("{origin}: {m}")
+        }
+        SessionError::Stream(s) => stream_error(s).context(format!("'{source}'")),
+    }
 }

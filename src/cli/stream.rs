@@ -20,19 +20,18 @@
 
 use std::io::Write;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use serde_json::{json, Value};
 
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::features::classify;
-use super::matching::{
-    library_diagnoser, library_summary_json, library_window_json, LibraryDiagnoser, LibraryRequest,
-};
-use feeddiag::diagnose::bearing::{Diagnosis, DiagnosisConfig};
+use super::matching::{library_diagnoser, LibraryDiagnoser, LibraryRequest};
+use feeddiag::diagnose::session::{bearing_session, SessionError};
 use feeddiag::diagnose::stream::{
-    BearingEstimator, RunningEstimate, StreamConfig, StreamError, StreamSummary,
-    StreamingDiagnoser, WindowEstimator, WindowReport,
+    BearingEstimator, StreamConfig, StreamError, StreamSummary, StreamingDiagnoser,
+    WindowEstimator, WindowReport,
 };
+use feeddiag::documents;
 use feeddiag::features::FeatureError;
 use feeddiag::io::{open_stream, ReadOptions, SampleSource, StreamFormat};
 use feeddiag::machine::geometry::BearingGeometry;
@@ -134,7 +133,8 @@ pub(crate) fn stream_error(e: StreamError) -> anyhow::Error {
     e.into()
 }
 
-/// The bearing, the speed and the diagnoser for a stream with `meta`.
+/// The bearing, the speed and the diagnoser for a stream with `meta`
+/// ([`feeddiag::diagnose::session::bearing_session`]).
 pub(crate) fn make_diagnoser(
     geometry: BearingGeometry,
     speed_hz: Option<f64>,
@@ -142,73 +142,13 @@ pub(crate) fn make_diagnoser(
     window: &WindowArgs,
 ) -> Result<StreamingDiagnoser<BearingEstimator>> {
     let meta = src.meta();
-    if speed_hz.or(meta.shaft_speed_hz).is_none() {
-        bail!(
+    bearing_session(geometry, speed_hz, meta, window.config()).map_err(|e| match e {
+        SessionError::Incomplete { .. } => anyhow::anyhow!(
             "'{}': the stream carries no shaft speed (expected --rpm R or --speed W)",
             meta.source
-        );
-    }
-    let mut config = DiagnosisConfig::new(geometry);
-    config.shaft_speed_hz = speed_hz;
-    StreamingDiagnoser::bearing(meta.clone(), window.config(), config)
-        .map_err(stream_error)
-        .with_context(|| format!("'{}'", meta.source))
-}
-
-fn running_json(r: &RunningEstimate) -> Value {
-    json!({
-        "fault": r.class,
-        "confidence": r.confidence,
-        "windows": r.windows,
-        "vote_share": r.vote_share,
-        "share_interval": r.share_interval,
-    })
-}
-
-/// The JSON of one window: the same for `stream` lines, `diagnose --json` `windows` and
-/// the MCAP `/diagnosis` messages.
-pub(crate) fn window_json(r: &WindowReport<Diagnosis>) -> Value {
-    let d = &r.estimate;
-    json!({
-        "type": "window",
-        "window": r.window,
-        "start_sample": r.start_sample,
-        "samples": r.samples,
-        "start_time_s": r.start_time_s,
-        "duration_s": r.duration_s,
-        "fault": d.fault,
-        "confidence": d.confidence,
-        "severity": d.severity,
-        "best_evidence": d.evidence.first(),
-        "shaft_speed_hz": d.shaft_speed_hz,
-        "kurtosis": d.time.kurtosis,
-        "rms": d.time.rms,
-        "running": running_json(&r.running),
-    })
-}
-
-/// The JSON of the summary line (and of `diagnose --json`'s `summary`).
-pub(crate) fn summary_json(
-    s: &StreamSummary<Diagnosis>,
-    sample_rate_hz: f64,
-    warnings: &[String],
-) -> Value {
-    let r = &s.running;
-    json!({
-        "type": "summary",
-        "samples": s.samples,
-        "sample_rate_hz": sample_rate_hz,
-        "windows": r.windows,
-        "window_samples": s.window_samples,
-        "hop_samples": s.hop_samples,
-        "unanalysed_tail_samples": s.unanalysed_tail_samples,
-        "fault": r.class,
-        "confidence": r.confidence,
-        "vote_share": r.vote_share,
-        "share_interval": r.share_interval,
-        "classes": r.classes,
-        "representative_window": s.representative.as_ref().map(|w| w.window),
-        "warnings": warnings,
+        ),
+        SessionError::Stream(s) => stream_error(s).context(format!("'{}'", meta.source)),
+        other => anyhow::anyhow!("'{}': {other}", meta.source),
     })
 }
 
@@ -244,11 +184,11 @@ pub fn run(args: &Args) -> Result<()> {
         return pump(
             src.as_mut(),
             &mut diag,
-            library_window_json,
+            documents::library_window,
             |s, src_warnings| {
                 let mut w = warnings.clone();
                 w.extend(src_warnings.iter().cloned());
-                library_summary_json(s, meta.sample_rate_hz, &op, &w)
+                documents::library_summary(s, meta.sample_rate_hz, &op, &w)
             },
         );
     }
@@ -259,9 +199,12 @@ pub fn run(args: &Args) -> Result<()> {
     let mut src = open_stream(Box::new(std::io::stdin()), args.format, &opts, "stdin")?;
     let mut diag = make_diagnoser(geometry, speed, src.as_ref(), &args.window)?;
     let fs = src.meta().sample_rate_hz;
-    pump(src.as_mut(), &mut diag, window_json, |s, w| {
-        summary_json(s, fs, w)
-    })
+    pump(
+        src.as_mut(),
+        &mut diag,
+        documents::bearing_window,
+        |s, w| documents::bearing_summary(s, fs, w),
+    )
 }
 
 /// Read `src` to its end through `diag`, printing one JSON line per window (flushed at
@@ -330,58 +273,4 @@ fn pump<E: WindowEstimator>(
         Some(e) => Err(e.context("stdin")),
         None => Ok(()),
     }
-}
-
-/// Schema name of the MCAP `/diagnosis` window messages.
-pub const DIAGNOSIS_SCHEMA_NAME: &str = "feeddiag.WindowDiagnosis";
-/// Schema name of the MCAP `/diagnosis/summary` message.
-pub const SUMMARY_SCHEMA_NAME: &str = "feeddiag.DiagnosisSummary";
-
-/// The JSON schema of a window message (see `window_json`).
-pub fn diagnosis_schema() -> Value {
-    let num = json!({"type": "number"});
-    let int = json!({"type": "integer"});
-    json!({
-        "title": DIAGNOSIS_SCHEMA_NAME,
-        "description": "The library-free bearing diagnosis of one analysis window; log_time is the time of the window's first sample",
-        "type": "object",
-        "properties": {
-            "type": {"type": "string", "const": "window"},
-            "window": int,
-            "start_sample": int,
-            "samples": int,
-            "start_time_s": num,
-            "duration_s": num,
-            "fault": {"type": "string", "enum": ["healthy", "outer_race", "inner_race", "rolling_element"]},
-            "confidence": num,
-            "severity": {"type": "object", "properties": {
-                "level": {"type": "string"}, "peak_db_above_floor": num, "kurtosis": num}},
-            "best_evidence": {"type": ["object", "null"]},
-            "shaft_speed_hz": num,
-            "kurtosis": num,
-            "rms": num,
-            "running": {"type": "object", "properties": {
-                "fault": {"type": ["string", "null"]}, "confidence": num, "windows": int,
-                "vote_share": num, "share_interval": {"type": "array", "items": num}}}
-        },
-        "required": ["window", "start_sample", "samples", "start_time_s", "fault", "confidence", "running"]
-    })
-}
-
-/// The JSON schema of the summary message (see `summary_json`).
-pub fn summary_schema() -> Value {
-    json!({
-        "title": SUMMARY_SCHEMA_NAME,
-        "description": "The running estimate at the end of the stream",
-        "type": "object",
-        "properties": {
-            "type": {"type": "string", "const": "summary"},
-            "samples": {"type": "integer"},
-            "windows": {"type": "integer"},
-            "fault": {"type": ["string", "null"]},
-            "confidence": {"type": "number"},
-            "classes": {"type": "array"}
-        },
-        "required": ["samples", "windows", "fault", "confidence"]
-    })
 }

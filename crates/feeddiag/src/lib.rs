@@ -17,6 +17,7 @@
 pub mod atomic;
 pub mod defect;
 pub mod diagnose;
+pub mod documents;
 pub mod features;
 pub mod io;
 pub mod library;

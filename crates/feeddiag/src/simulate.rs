@@ -24,6 +24,15 @@ pub enum Quantity {
 }
 
 impl Quantity {
+    /// The quantity's name as the command line and the files spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Quantity::Displacement => "displacement",
+            Quantity::Velocity => "velocity",
+            Quantity::Acceleration => "acceleration",
+        }
+    }
+
     /// Units of the quantity.
     pub fn units(self) -> Units {
         match self {
@@ -31,6 +40,12 @@ impl Quantity {
             Quantity::Velocity => Units::MetrePerSecond,
             Quantity::Acceleration => Units::MetrePerSecondSquared,
         }
+    }
+}
+
+impl std::fmt::Display for Quantity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

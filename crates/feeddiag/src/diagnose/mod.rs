@@ -2,10 +2,14 @@
 //!
 //! [`bearing`] decides from the envelope spectrum alone, without a signature library;
 //! [`stream`] runs any per-window estimator (the first: [`bearing`]) over a stream of
-//! samples in bounded memory; [`plot`] draws the evidence.
+//! samples in bounded memory; [`matcher`] matches windows against a signature library;
+//! [`session`] sets a diagnosis of one source up (the request checked against the
+//! source's metadata and the library); [`eval`] scores the matcher; [`plot`] draws the
+//! evidence. The JSON they answer with is built in [`crate::documents`].
 
 pub mod bearing;
 pub mod eval;
 pub mod matcher;
 pub mod plot;
+pub mod session;
 pub mod stream;

@@ -199,7 +199,7 @@ pub enum MatchError {
         high: f64,
     },
     /// The record is of another quantity than the library's.
-    #[error("the record is {got:?} but the library holds {library:?}")]
+    #[error("the record is {got} but the library holds {library}")]
     Quantity {
         /// The record's.
         got: Quantity,

@@ -1,0 +1,380 @@
+//! The JSON documents feeddiag answers with: the features of a record, each window of a
+//! stream, a stream's summary, and the diagnosis of a file — for the library-free bearing
+//! diagnosis and for the library diagnosis.
+//!
+//! One place builds them, so the command line (`features --json`, `diagnose --json`,
+//! `stream` lines, MCAP `/diagnosis` messages), the Python binding (dicts with the same
+//! keys and numbers) and the MQTT service (payloads) say the same thing. Keys are a
+//! contract (DESIGN.md): add freely, rename never.
+
+use serde_json::{json, Map, Value};
+
+use crate::diagnose::bearing::Diagnosis;
+use crate::diagnose::matcher::{Estimate, OperatingPoint};
+use crate::diagnose::stream::{RunningEstimate, StreamSummary, WindowEstimate, WindowReport};
+use crate::features::{Analysis, FeatureVector};
+use crate::record::{Record, RecordMeta};
+use crate::signal::window::WindowKind;
+use crate::signal::{AmplitudeSpectrumPlan, SpectralKurtosisPlan, WelchPlan};
+
+/// Schema name of the MCAP `/diagnosis` window messages.
+pub const DIAGNOSIS_SCHEMA_NAME: &str = "feeddiag.WindowDiagnosis";
+/// Schema name of the MCAP `/diagnosis/summary` message.
+pub const SUMMARY_SCHEMA_NAME: &str = "feeddiag.DiagnosisSummary";
+
+fn running(r: &RunningEstimate) -> Value {
+    json!({
+        "fault": r.class,
+        "confidence": r.confidence,
+        "windows": r.windows,
+        "vote_share": r.vote_share,
+        "share_interval": r.share_interval,
+    })
+}
+
+/// One window of the bearing diagnosis: a `stream` line, an entry of `diagnose --json`'s
+/// `windows`, an MCAP `/diagnosis` message.
+pub fn bearing_window(r: &WindowReport<Diagnosis>) -> Value {
+    let d = &r.estimate;
+    json!({
+        "type": "window",
+        "window": r.window,
+        "start_sample": r.start_sample,
+        "samples": r.samples,
+        "start_time_s": r.start_time_s,
+        "duration_s": r.duration_s,
+        "fault": d.fault,
+        "confidence": d.confidence,
+        "severity": d.severity,
+        "best_evidence": d.evidence.first(),
+        "shaft_speed_hz": d.shaft_speed_hz,
+        "kurtosis": d.time.kurtosis,
+        "rms": d.time.rms,
+        "running": running(&r.running),
+    })
+}
+
+/// The summary line of a bearing-diagnosis stream (and `diagnose --json`'s `summary`).
+pub fn bearing_summary(
+    s: &StreamSummary<Diagnosis>,
+    sample_rate_hz: f64,
+    warnings: &[String],
+) -> Value {
+    let r = &s.running;
+    json!({
+        "type": "summary",
+        "samples": s.samples,
+        "sample_rate_hz": sample_rate_hz,
+        "windows": r.windows,
+        "window_samples": s.window_samples,
+        "hop_samples": s.hop_samples,
+        "unanalysed_tail_samples": s.unanalysed_tail_samples,
+        "fault": r.class,
+        "confidence": r.confidence,
+        "vote_share": r.vote_share,
+        "share_interval": r.share_interval,
+        "classes": r.classes,
+        "representative_window": s.representative.as_ref().map(|w| w.window),
+        "warnings": warnings,
+    })
+}
+
+/// What the file-level bearing diagnosis rests on.
+#[derive(Debug, Clone, Copy)]
+pub struct BearingDiagnosisContext<'a> {
+    /// The file, as named to the user.
+    pub file: &'a str,
+    /// The file's metadata.
+    pub meta: &'a RecordMeta,
+    /// The bearing's catalogue name (or `custom`).
+    pub bearing: &'a str,
+    /// The analysis window, s.
+    pub window_s: f64,
+    /// Every warning: the metadata's and the source's.
+    pub warnings: &'a [String],
+    /// The source's own warnings (those of the summary line).
+    pub source_warnings: &'a [String],
+}
+
+/// `diagnose FILE --bearing NAME --json`: the running estimate's verdict, the evidence of
+/// the representative window (the most confident of the verdict's class), every window
+/// (`windows`, as [`bearing_window`]) and the summary. `None` for a stream without a
+/// window.
+pub fn bearing_diagnosis(
+    ctx: &BearingDiagnosisContext<'_>,
+    summary: &StreamSummary<Diagnosis>,
+    windows: Vec<Value>,
+) -> Option<Value> {
+    let rep = summary.representative.as_ref()?;
+    let d = &rep.estimate;
+    Some(json!({
+        "file": ctx.file,
+        "channel": ctx.meta.channel,
+        "bearing": ctx.bearing,
+        "fault": summary.running.class.clone().unwrap_or_default(),
+        "confidence": summary.running.confidence,
+        "severity": d.severity,
+        "evidence": d.evidence,
+        "shaft_speed_hz": d.shaft_speed_hz,
+        "fault_frequencies_hz": d.fault_frequencies,
+        "kurtosis": d.time.kurtosis,
+        "rms": d.time.rms,
+        "method": d.method,
+        "warnings": ctx.warnings,
+        "window_s": ctx.window_s,
+        "representative_window": rep.window,
+        "windows": windows,
+        "summary": bearing_summary(summary, ctx.meta.sample_rate_hz, ctx.source_warnings),
+    }))
+}
+
+/// One window matched against a library: a `stream --library` line, an entry of
+/// `diagnose --library --json`'s `windows`.
+pub fn library_window(r: &WindowReport<Estimate>) -> Value {
+    json!({
+        "type": "window",
+        "window": r.window,
+        "start_sample": r.start_sample,
+        "samples": r.samples,
+        "start_time_s": r.start_time_s,
+        "duration_s": r.duration_s,
+        "estimate": r.estimate,
+        "running": r.running,
+        "combined": r.combined,
+    })
+}
+
+/// The summary line of `stream --library` (and `diagnose --library --json`'s `summary`):
+/// the running estimate with the size estimate of the verdict's class, the
+/// representative window's estimate, and all windows combined.
+pub fn library_summary(
+    s: &StreamSummary<Estimate>,
+    sample_rate_hz: f64,
+    op: &OperatingPoint,
+    warnings: &[String],
+) -> Value {
+    let r = &s.running;
+    json!({
+        "type": "summary",
+        "samples": s.samples,
+        "sample_rate_hz": sample_rate_hz,
+        "operating_point": op,
+        "windows": r.windows,
+        "window_samples": s.window_samples,
+        "hop_samples": s.hop_samples,
+        "unanalysed_tail_samples": s.unanalysed_tail_samples,
+        "verdict": r.class,
+        "confidence": r.confidence,
+        "vote_share": r.vote_share,
+        "share_interval": r.share_interval,
+        "classes": r.classes,
+        "quantities": r.quantities,
+        "representative_window": s.representative.as_ref().map(|w| w.window),
+        "representative": s.representative.as_ref().map(|w| &w.estimate),
+        "combined": s.combined,
+        "warnings": warnings,
+    })
+}
+
+/// The file-level answer of a library diagnosis: all windows matched together where the
+/// library allows it (the order-line model), else the representative window's; with its
+/// basis (`"all windows combined"` or `"representative window"`). `None` for a stream
+/// without a window.
+pub fn library_verdict(s: &StreamSummary<Estimate>) -> Option<(&Estimate, &'static str)> {
+    match (&s.combined, &s.representative) {
+        (Some(c), _) => Some((c, "all windows combined")),
+        (None, Some(rep)) => Some((&rep.estimate, "representative window")),
+        (None, None) => None,
+    }
+}
+
+/// What the file-level library diagnosis rests on.
+#[derive(Debug, Clone, Copy)]
+pub struct LibraryDiagnosisContext<'a> {
+    /// The file, as named to the user.
+    pub file: &'a str,
+    /// The library, as named to the user.
+    pub library: &'a str,
+    /// The operating point matched at.
+    pub operating_point: &'a OperatingPoint,
+    /// The record's sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Every warning (set-up and source).
+    pub warnings: &'a [String],
+}
+
+/// `diagnose FILE --library LIB --json`: the contract keys (`defect`, `shape`,
+/// `length_mm`, `depth_mm`, `match_quality`, ...) of [`library_verdict`]'s estimate, every
+/// window (as [`library_window`]), the running size estimate and the summary. `None` for a
+/// stream without a window.
+pub fn library_diagnosis(
+    ctx: &LibraryDiagnosisContext<'_>,
+    summary: &StreamSummary<Estimate>,
+    windows: Vec<Value>,
+) -> Option<Value> {
+    let rep = summary.representative.as_ref()?;
+    let (e, basis) = library_verdict(summary)?;
+    Some(json!({
+        "file": ctx.file,
+        "library": ctx.library,
+        "operating_point": ctx.operating_point,
+        "defect": e.defect,
+        "shape": e.shape,
+        "shape_share": e.shape_share,
+        "length_mm": e.length_mm,
+        "depth_mm": e.depth_mm,
+        "match_quality": e.match_quality,
+        "no_match": e.no_match,
+        "best_distance": e.best_distance,
+        "nearest": e.nearest,
+        "statistic": e.statistic,
+        "estimate_basis": basis,
+        // The verdict of the estimate above (`healthy`, a shape or `no_match`); the
+        // windows' vote is in `summary`.
+        "verdict": e.class(),
+        "confidence": e.confidence(),
+        "representative_window": rep.window,
+        "windows": windows,
+        "window_count": summary.running.windows,
+        "quantities": summary.running.quantities,
+        "warnings": ctx.warnings,
+        "summary": library_summary(summary, ctx.sample_rate_hz, ctx.operating_point, ctx.warnings),
+    }))
+}
+
+/// The spectra of `x` at `fs`, each `{resolution_hz, values}` (amplitude spectrum, Welch
+/// PSD with 4096-sample segments, STFT spectral kurtosis with 256-sample frames, and the
+/// envelope spectrum given); a spectrum the record is too short for is `null`.
+pub fn spectra(x: &[f64], fs: f64, envelope: &[f64], envelope_df: f64) -> Value {
+    let amp = AmplitudeSpectrumPlan::new(x.len(), fs, WindowKind::Hann)
+        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "window": "hann", "values": p.process(x)?})))
+        .ok();
+    let seg = x.len().min(4096);
+    let welch = WelchPlan::new(seg, fs)
+        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "segment_len": seg, "values": p.process(x)?})))
+        .ok();
+    let sk = SpectralKurtosisPlan::new(256, fs)
+        .and_then(|mut p| Ok(json!({"resolution_hz": p.resolution_hz(), "frame_len": 256, "values": p.process(x)?})))
+        .ok();
+    json!({
+        "amplitude_spectrum": amp,
+        "welch_psd": welch,
+        "spectral_kurtosis": sk,
+        "envelope_spectrum": {"resolution_hz": envelope_df, "values": envelope},
+    })
+}
+
+/// What a features document rests on.
+#[derive(Debug, Clone, Copy)]
+pub struct FeaturesContext<'a> {
+    /// The file, as named to the user.
+    pub file: &'a str,
+    /// The bearing's catalogue name, if one was given.
+    pub bearing: Option<&'a str>,
+    /// Add the spectra ([`spectra`]) of the record.
+    pub spectra: bool,
+}
+
+/// `features FILE --json`: the record's description, every feature as a top-level key
+/// (with `feature_units` and `features`), the fault frequencies, the envelope analysis,
+/// the kurtogram, the warnings, and optionally the spectra.
+///
+/// # Errors
+/// Never in practice: a [`FeatureVector`] that does not serialise.
+pub fn features(
+    ctx: &FeaturesContext<'_>,
+    record: &Record,
+    features: &FeatureVector,
+    a: &Analysis,
+) -> Result<Value, serde_json::Error> {
+    let mut doc = Map::new();
+    doc.insert("file".into(), json!(ctx.file));
+    doc.insert("channel".into(), json!(record.meta.channel));
+    doc.insert("units".into(), json!(record.meta.units.symbol()));
+    doc.insert("sample_rate_hz".into(), json!(record.meta.sample_rate_hz));
+    doc.insert("samples".into(), json!(record.len()));
+    doc.insert("duration_s".into(), json!(record.duration_s()));
+    doc.insert("shaft_speed_hz".into(), json!(a.shaft_speed_hz));
+    doc.insert("bearing".into(), json!(ctx.bearing));
+    let mut units = Map::new();
+    for (name, value, unit) in features.iter() {
+        doc.insert(name.to_string(), json!(value));
+        units.insert(name.to_string(), json!(unit));
+    }
+    doc.insert("feature_units".into(), Value::Object(units));
+    doc.insert("features".into(), serde_json::to_value(features)?);
+    doc.insert("fault_frequencies_hz".into(), json!(a.fault_frequencies));
+    doc.insert(
+        "envelope".into(),
+        json!({
+            "band": a.band,
+            "band_source": a.band_source,
+            "prewhitened": a.prewhitened,
+            "resolution_hz": a.envelope_resolution_hz,
+            "series": a.series,
+        }),
+    );
+    doc.insert("kurtogram".into(), json!(a.kurtogram));
+    doc.insert("warnings".into(), json!(record.meta.warnings));
+    if ctx.spectra {
+        doc.insert(
+            "spectra".into(),
+            spectra(
+                &record.samples,
+                record.meta.sample_rate_hz,
+                &a.envelope_spectrum,
+                a.envelope_resolution_hz,
+            ),
+        );
+    }
+    Ok(Value::Object(doc))
+}
+
+/// The JSON schema of a bearing window message ([`bearing_window`]).
+pub fn diagnosis_schema() -> Value {
+    let num = json!({"type": "number"});
+    let int = json!({"type": "integer"});
+    json!({
+        "title": DIAGNOSIS_SCHEMA_NAME,
+        "description": "The library-free bearing diagnosis of one analysis window; log_time is the time of the window's first sample",
+        "type": "object",
+        "properties": {
+            "type": {"type": "string", "const": "window"},
+            "window": int,
+            "start_sample": int,
+            "samples": int,
+            "start_time_s": num,
+            "duration_s": num,
+            "fault": {"type": "string", "enum": ["healthy", "outer_race", "inner_race", "rolling_element"]},
+            "confidence": num,
+            "severity": {"type": "object", "properties": {
+                "level": {"type": "string"}, "peak_db_above_floor": num, "kurtosis": num}},
+            "best_evidence": {"type": ["object", "null"]},
+            "shaft_speed_hz": num,
+            "kurtosis": num,
+            "rms": num,
+            "running": {"type": "object", "properties": {
+                "fault": {"type": ["string", "null"]}, "confidence": num, "windows": int,
+                "vote_share": num, "share_interval": {"type": "array", "items": num}}}
+        },
+        "required": ["window", "start_sample", "samples", "start_time_s", "fault", "confidence", "running"]
+    })
+}
+
+/// The JSON schema of the summary message ([`bearing_summary`]).
+pub fn summary_schema() -> Value {
+    json!({
+        "title": SUMMARY_SCHEMA_NAME,
+        "description": "The running estimate at the end of the stream",
+        "type": "object",
+        "properties": {
+            "type": {"type": "string", "const": "summary"},
+            "samples": {"type": "integer"},
+            "windows": {"type": "integer"},
+            "fault": {"type": ["string", "null"]},
+            "confidence": {"type": "number"},
+            "classes": {"type": "array"}
+        },
+        "required": ["samples", "windows", "fault", "confidence"]
+    })
+}
