@@ -270,3 +270,81 @@ fn default_defect_shows_bpfo_line() {
             > 100.0 * line_amplitude(healthy.x(), fs, 2.0 * bpfo)
     );
 }
+
+fn etd(rtol: f64) -> Method {
+    Method::Etd4 {
+        rtol,
+        breakpoints: true,
+    }
+}
+
+/// The exponential method (ETDRK4 in the modes of the linear part) is fourth order on
+/// the healthy case with fixed steps far above the 6.1 kHz mode's explicit stability
+/// limit (1 s from rest, against DOPRI5 at 1e-12). Measured: 5.2e-5, 3.3e-6, 2.2e-7 of
+/// max|x| at h = 1, 0.5, 0.25 ms (orders 3.95, 3.90).
+#[test]
+fn etd4_is_fourth_order_on_the_healthy_case() {
+    let p = Problem::liu2023(vec![]);
+    let reference = run(&p, &spec(dp(1e-12, true), 0.0, 1.0, 10_000.0));
+    let scale = max_abs(reference.x());
+    let errs: Vec<f64> = [1e-3, 5e-4, 2.5e-4]
+        .iter()
+        .map(|&h| {
+            let m = Method::Etd4Fixed {
+                step_s: h,
+                breakpoints: true,
+            };
+            max_abs_diff(run(&p, &spec(m, 0.0, 1.0, 10_000.0)).x(), reference.x()) / scale
+        })
+        .collect();
+    for o in orders(&errs) {
+        assert!(
+            (3.5..4.5).contains(&o),
+            "orders {:?}, errors {errs:?}",
+            orders(&errs)
+        );
+    }
+}
+
+/// At rtol 3e-6 (with breakpoint restarts) the exponential method's global error in x is
+/// no worse than DOPRI5's at rtol 1e-6, healthy, with the default half-sine defect and
+/// with a rectangle, over 1 s from rest. Measured: 2.6e-6 / 5.2e-6 healthy, 2.2e-6 /
+/// 5.0e-6 with the default defect.
+#[test]
+fn etd4_at_3e6_is_as_accurate_as_dopri5_at_1e6() {
+    for p in [
+        Problem::liu2023(vec![]),
+        Problem::liu2023(vec![Defect::liu2023_default()]),
+        rectangle(),
+    ] {
+        let reference = run(&p, &spec(dp(1e-12, true), 0.0, 1.0, 10_000.0));
+        let scale = max_abs(reference.x());
+        let e_dp = max_abs_diff(
+            run(&p, &spec(dp(1e-6, true), 0.0, 1.0, 10_000.0)).x(),
+            reference.x(),
+        ) / scale;
+        let t = run(&p, &spec(etd(3e-6), 0.0, 1.0, 10_000.0));
+        let e_etd = max_abs_diff(t.x(), reference.x()) / scale;
+        assert!(
+            e_etd <= e_dp,
+            "{:?}: ETD4 {e_etd:e} vs DOPRI5 {e_dp:e} ({:?})",
+            p.defects.first().map(|d| d.shape),
+            t.stats
+        );
+        if !p.defects.is_empty() {
+            assert!(t.stats.breakpoint_restarts > 0);
+        }
+    }
+}
+
+/// Velocity and acceleration output agree with DOPRI5's (the dense output carries the
+/// whole state, so q̇3 is as accurate as q3).
+#[test]
+fn etd4_velocity_matches_dopri5() {
+    let p = Problem::liu2023(vec![Defect::liu2023_default()]);
+    let reference = run(&p, &spec(dp(1e-12, true), 0.2, 0.3, 10_000.0));
+    let t = run(&p, &spec(etd(3e-6), 0.2, 0.3, 10_000.0));
+    let v_ref = &reference.velocities[2];
+    let rel = max_abs_diff(&t.velocities[2], v_ref) / max_abs(v_ref);
+    assert!(rel < 1e-4, "velocity error {rel:e}");
+}

@@ -259,7 +259,8 @@ pub struct SolverArgs {
     /// Output sample rate, Hz.
     #[arg(long = "fs", value_name = "HZ", default_value_t = 10_000.0)]
     pub fs_hz: f64,
-    /// Integrator: dopri5 (adaptive, default) or rk4 (the paper's fixed step).
+    /// Integrator: dopri5 (adaptive, default), etd4 (exponential, adaptive) or rk4 (the paper's
+    /// fixed step).
     #[arg(long, default_value = "dopri5")]
     pub method: String,
     /// Relative tolerance of the adaptive integrator.
@@ -305,7 +306,11 @@ impl SolverArgs {
                 step_s: self.step,
                 breakpoints: !self.no_breakpoints && self.rk4_breakpoints,
             },
-            o => bail!("--method {o}: expected dopri5 or rk4"),
+            "etd4" => Method::Etd4 {
+                rtol: self.rtol,
+                breakpoints: !self.no_breakpoints,
+            },
+            o => bail!("--method {o}: expected dopri5, etd4 or rk4"),
         };
         Ok(SimulationSpec {
             settle_s: self.settle,

@@ -110,8 +110,8 @@ impl SimulationSpec {
     /// rtol·(1 mm/s) on velocities.
     pub fn atol(&self) -> [f64; 6] {
         let rtol = match self.method {
-            Method::Dopri5 { rtol, .. } => rtol,
-            Method::Rk4 { .. } => 1e-6,
+            Method::Dopri5 { rtol, .. } | Method::Etd4 { rtol, .. } => rtol,
+            Method::Rk4 { .. } | Method::Etd4Fixed { .. } => 1e-6,
         };
         let p = rtol * POSITION_SCALE_M;
         let v = rtol * VELOCITY_SCALE_M_S;

@@ -28,7 +28,6 @@ use crate::machine::Derived;
 use crate::response::resonance::{classify, Context};
 use crate::response::{sweep, Direction, SweepPoint, SweepSpec, WindowRule};
 use crate::simulate::simulate;
-use crate::solve::Method;
 
 /// How to build.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -207,10 +206,11 @@ pub fn sweep_spec(grid: &Grid) -> Option<SweepSpec> {
         rel_tol: r.settle_tol,
         max_windows: r.max_windows,
         sample_rate_hz: grid.spec.simulation.sample_rate_hz,
-        method: Method::Dopri5 {
-            rtol: grid.spec.simulation.rtol,
-            breakpoints: true,
-        },
+        method: grid
+            .spec
+            .simulation
+            .method
+            .method(grid.spec.simulation.rtol),
     })
 }
 

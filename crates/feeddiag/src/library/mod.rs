@@ -28,4 +28,4 @@ pub use error::LibraryError;
 pub use format::{Entry, Header, Inputs, ResonanceSummary, SignatureLibrary, FORMAT_VERSION};
 pub use merge::merge_files;
 pub use shard::Shard;
-pub use spec::{DefectNode, DefectShape, Grid, GridSpec, Values};
+pub use spec::{DefectNode, DefectShape, Grid, GridSpec, Integrator, Values};

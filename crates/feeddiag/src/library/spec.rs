@@ -14,7 +14,8 @@
 //! duration_s = 1.0
 //! sample_rate_hz = 10000
 //! quantity = "displacement"           # or velocity, acceleration
-//! rtol = 1e-6                         # DOPRI5 relative tolerance
+//! rtol = 1e-6                         # relative tolerance of the integrator
+//! method = "dopri5"                   # or "etd4" (exponential); default dopri5
 //! [defects]
 //! shapes = ["none", "rectangle", "half-sine", "triangle"]
 //! depths_mm = { from = 0.001, to = 1.0, count = 7, scale = "log" }
@@ -235,10 +236,46 @@ pub struct SimulationGrid {
     /// Default 1e-6.
     #[serde(default = "default_rtol")]
     pub rtol: f64,
+    /// The integrator of every point and sweep: `dopri5` (default) or `etd4`, the
+    /// exponential method (see `solve`). Left out of the header when it is the default,
+    /// so that libraries built before the option existed keep their bytes.
+    #[serde(default, skip_serializing_if = "Integrator::is_default")]
+    pub method: Integrator,
 }
 
 fn default_rtol() -> f64 {
     1e-6
+}
+
+/// The integrator a grid names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Dormand–Prince 5(4), restarted at the defect edges.
+    #[default]
+    Dopri5,
+    /// The exponential Runge–Kutta method in the modes of the linear part.
+    Etd4,
+}
+
+impl Integrator {
+    fn is_default(&self) -> bool {
+        *self == Integrator::Dopri5
+    }
+
+    /// The solver method at relative tolerance `rtol`, with breakpoint restarts.
+    pub fn method(self, rtol: f64) -> Method {
+        match self {
+            Integrator::Dopri5 => Method::Dopri5 {
+                rtol,
+                breakpoints: true,
+            },
+            Integrator::Etd4 => Method::Etd4 {
+                rtol,
+                breakpoints: true,
+            },
+        }
+    }
 }
 
 /// `[defects]`: the defect axes. Every defect is on the outer race of the left row
@@ -804,10 +841,7 @@ impl Grid {
             settle_s: s.settle_s,
             duration_s: s.duration_s,
             sample_rate_hz: s.sample_rate_hz,
-            method: Method::Dopri5 {
-                rtol: s.rtol,
-                breakpoints: true,
-            },
+            method: s.method.method(s.rtol),
             acceleration: s.quantity == Quantity::Acceleration,
             initial_state: None,
         }

@@ -51,9 +51,15 @@ impl AxialContact {
     /// Axial stiffness dF/du of one ball at approach `u` with no defect, N/m:
     /// K·[1.5·δ^0.5·sin²α + δ^1.5·(A cosα0)²/R³].
     pub fn stiffness(&self, u: f64) -> f64 {
+        self.stiffness_with_drop(u, 0.0)
+    }
+
+    /// Axial stiffness dF/du of one ball at approach `u` over a defect drop `h`, N/m (zero
+    /// when the ball is out of contact): the derivative of [`AxialContact::force`] in u.
+    pub fn stiffness_with_drop(&self, u: f64, h: f64) -> f64 {
         let s = self.a_sin + u;
         let r = (self.a_cos_sq + s * s).sqrt();
-        let d = r - self.a;
+        let d = r - self.a - h;
         if d <= 0.0 {
             return 0.0;
         }
@@ -106,6 +112,10 @@ mod tests {
             assert!((fd - c.force(u, 0.0)).abs() / c.force(u, 0.0) < 1e-6);
             let kd = (c.force(u + h, 0.0) - c.force(u - h, 0.0)) / (2.0 * h);
             assert!((kd - c.stiffness(u)).abs() / c.stiffness(u) < 1e-6);
+            let drop = 0.5e-6;
+            let kd = (c.force(u + h, drop) - c.force(u - h, drop)) / (2.0 * h);
+            let k = c.stiffness_with_drop(u, drop);
+            assert!((kd - k).abs() / k < 1e-6, "{kd} {k}");
         }
     }
 

@@ -18,7 +18,7 @@ use crate::defect::{Profile, Race, Row};
 use crate::machine::Derived;
 use crate::model::contact::AxialContact;
 use crate::model::problem::{Problem, ProblemError};
-use crate::solve::OdeSystem;
+use crate::solve::{Harmonic, OdeSystem};
 
 /// Most balls that may be inside defects at once.
 pub const MAX_BALLS_IN_DEFECTS: usize = 32;
@@ -316,6 +316,61 @@ impl FeedSystem {
     pub fn defect_count(&self) -> usize {
         self.defects.len()
     }
+
+    /// The analytic Jacobian ∂f/∂y of Eq 29 at state `y` and time `t` on the smooth
+    /// piece named by `piece_time`, row-major (`j[i][k]` = ∂fᵢ/∂yₖ): the bearing's
+    /// tangent stiffness ball by ball (each ball in a defect at its own drop), the nut's,
+    /// K_s(t) of Eq 26, and the damping.
+    pub fn jacobian(&self, t: f64, y: &[f64; 6], piece_time: f64) -> [[f64; 6]; 6] {
+        let [q1, q2, q3, ..] = *y;
+        let k_b = self.bearing_stiffness(q1, t, piece_time);
+        let x_n = q3 - q2;
+        let k_n =
+            self.n_s * (self.nut.stiffness(self.x_n0 + x_n) + self.nut.stiffness(self.x_n0 - x_n));
+        let k_s = self.screw_stiffness(t);
+        let [ib, is, in_] = self.inv_m;
+        let (cb, cs, cn) = (self.c_b, self.c_s, self.c_n);
+        [
+            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            [
+                -(k_b + k_s) * ib,
+                k_s * ib,
+                0.0,
+                -(cs + cb) * ib,
+                cs * ib,
+                0.0,
+            ],
+            [
+                k_s * is,
+                -(k_s + k_n) * is,
+                k_n * is,
+                cs * is,
+                -(cs + cn) * is,
+                cn * is,
+            ],
+            [0.0, k_n * in_, -k_n * in_, 0.0, cn * in_, -cn * in_],
+        ]
+    }
+
+    /// dF_b/dq1, N/m: both rows' tangent stiffness, each ball in a defect at its drop.
+    fn bearing_stiffness(&self, q1: f64, t: f64, piece_time: f64) -> f64 {
+        let u_l = self.x_b0 + q1;
+        let u_r = self.x_b0 - q1;
+        let (k_l, k_r) = (self.ball.stiffness(u_l), self.ball.stiffness(u_r));
+        let mut k = self.z * (k_l + k_r);
+        let mut drops = [BallDrop::default(); MAX_BALLS_IN_DEFECTS];
+        let n = self.ball_drops(t, piece_time, &mut drops);
+        for b in &drops[..n] {
+            let h = b.outer_m + b.inner_m;
+            match b.row {
+                Row::Left => k += self.ball.stiffness_with_drop(u_l, h) - k_l,
+                Row::Right => k += self.ball.stiffness_with_drop(u_r, h) - k_r,
+            }
+        }
+        k
+    }
 }
 
 impl OdeSystem<6> for FeedSystem {
@@ -332,6 +387,22 @@ impl OdeSystem<6> for FeedSystem {
         dy[3] = (-self.c_s * (v1 - v2) - self.c_b * v1 - fb + fs) * self.inv_m[0];
         dy[4] = (-self.c_s * (v2 - v1) - self.c_n * (v2 - v3) - fs + fnut) * self.inv_m[1];
         dy[5] = (-self.c_n * (v3 - v2) - fnut + f) * self.inv_m[2];
+    }
+
+    /// The Jacobian at the preloaded equilibrium (y = 0) with K_s(t) and the balls in the
+    /// defects at their drops on this piece: the stiff linear part of Eq 29 whose three
+    /// modes (about 0.46, 2.1 and 6.1 kHz) the exponential integrator propagates exactly.
+    fn linear_part(&self, t: f64, piece_time: f64) -> Option<[[f64; 6]; 6]> {
+        Some(self.jacobian(t, &[0.0; 6], piece_time))
+    }
+
+    /// F0·sin(2πft + φ) on the nut equation.
+    fn harmonic_forcing(&self) -> Option<Harmonic<6>> {
+        Some(Harmonic {
+            amplitude: [0.0, 0.0, 0.0, 0.0, 0.0, self.f0 * self.inv_m[2]],
+            omega_rad_s: self.w_exc,
+            phase_rad: self.phase,
+        })
     }
 
     fn next_breakpoint(&self, t: f64) -> f64 {
@@ -382,6 +453,36 @@ mod tests {
         let sys = FeedSystem::new(&Problem::liu2023(vec![d])).unwrap();
         let fb = sys.bearing_force(0.0, 0.0, 0.0);
         assert!((fb + 290.0 / 13.0).abs() < 1e-9, "{fb}");
+    }
+
+    /// The analytic Jacobian agrees with central differences of the right-hand side, with
+    /// a ball inside a shallow defect (partly loaded) and away from equilibrium.
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let mut d = Defect::liu2023_default();
+        d.depth_mm = 0.001;
+        let sys = FeedSystem::new(&Problem::liu2023(vec![d])).unwrap();
+        let (t, p) = (0.05, 0.05);
+        let y = [2e-7, -1e-7, 3e-7, 1e-4, -2e-4, 3e-4];
+        let j = sys.jacobian(t, &y, p);
+        let scale = [1e-10, 1e-10, 1e-10, 1e-6, 1e-6, 1e-6];
+        for k in 0..6 {
+            let (mut yp, mut ym) = (y, y);
+            yp[k] += scale[k];
+            ym[k] -= scale[k];
+            let (mut fp, mut fm) = ([0.0; 6], [0.0; 6]);
+            sys.rhs(t, &yp, &mut fp, p);
+            sys.rhs(t, &ym, &mut fm, p);
+            for i in 0..6 {
+                let fd = (fp[i] - fm[i]) / (2.0 * scale[k]);
+                let tol = 1e-5 * fd.abs().max(1.0);
+                assert!(
+                    (fd - j[i][k]).abs() <= tol,
+                    "J[{i}][{k}] = {} vs {fd}",
+                    j[i][k]
+                );
+            }
+        }
     }
 
     /// The breakpoints fall where balls cross the profile's edges, once per ball pass

@@ -1,11 +1,52 @@
 //! Integrators for systems of ordinary differential equations, independent of the physics.
 //!
 //! A system implements [`OdeSystem`]; an integrator advances it from a start state and hands
-//! the state at uniformly spaced sample times to a sink. Two methods:
+//! the state at uniformly spaced sample times to a sink. Three methods:
 //! - [`Method::Rk4`], the classical fixed-step Runge–Kutta of the paper (Sect. 3.2), with
 //!   cubic Hermite interpolation to the sample times;
 //! - [`Method::Dopri5`], the Dormand–Prince 5(4) embedded pair with error control, FSAL,
-//!   Hairer's 4th-order dense output, and restarts at breakpoints the system announces.
+//!   Hairer's 4th-order dense output, and restarts at breakpoints the system announces;
+//! - [`Method::Etd4`] / [`Method::Etd4Fixed`], an exponential Runge–Kutta method (ETDRK4)
+//!   in the modal coordinates of the linear part the system supplies
+//!   ([`OdeSystem::linear_part`]; for the feed system its analytic Jacobian at the preloaded
+//!   equilibrium), with its harmonic forcing integrated exactly, error control, dense
+//!   output and the same breakpoint restarts (`etd.rs`, `modal.rs`).
+//!
+//! # Which method: measured against DOPRI5 at equal global error
+//! The 6.1 kHz third mode holds DOPRI5's step at its explicit stability limit (h ≈ 72 µs
+//! healthy). An L-stable Rosenbrock or SDIRK method would not be held by it, but it would
+//! damp that mode, and x carries it: after each defect edge the nut's x rings at 2 and
+//! 6 kHz by about 1e-10 m (1.4e-4 of max|x|, measured on a 40 kHz DOPRI5 run at 1e-11;
+//! 30 times DOPRI5's global error at rtol 1e-6), and an accelerometer sees it 2600 times
+//! more strongly than x. The exponential method propagates every mode exactly instead.
+//!
+//! One simulated second from rest, sampled at 10 kHz, error = max |x − x_ref| / max|x_ref|
+//! against DOPRI5 at rtol 1e-12 (`cargo run --release --example solver_study -- 1 both
+//! -5e-4,3e-6`; times on one core of the shared 2-core machine in the same run, so compare
+//! the ratios):
+//!
+//! | case | method | global error | RHS | linear parts | steps (rejected) | time |
+//! |---|---|---|---|---|---|---|
+//! | healthy | DOPRI5 rtol 1e-6 | 5.2e-6 | 89 120 | — | 13 892 (961) | 7.0 ms |
+//! | healthy | ETD4 rtol 3e-6 | 2.6e-6 | 12 718 | 50 | 2 704 (634) | 3.4 ms |
+//! | healthy | ETD4 fixed 0.5 ms | 3.3e-6 | 8 000 | 50 | 2 000 (0) | 2.0 ms |
+//! | default defect | DOPRI5 rtol 1e-6 | 5.0e-6 | 118 120 | — | 17 797 (1 880) | 11.4 ms |
+//! | default defect | ETD4 rtol 3e-6 | 2.2e-6 | 34 076 | 84 | 6 980 (2 052) | 8.5 ms |
+//! | default defect | ETD4 fixed 0.5 ms | 6.4e-2 | 8 080 | 84 | 2 020 (0) | 3.9 ms |
+//!
+//! ETD4 needs 5–7 times fewer right-hand sides than DOPRI5 at a smaller global error,
+//! and is 1.3–2.1 times faster in time: each of its stages also projects onto the modes
+//! and back (~3× the cost of the 25 ns right-hand side). Fixed steps of 0.5 ms are
+//! accurate on the healthy case (order 4: 5.2e-5, 3.3e-6, 2.2e-7 at 1, 0.5, 0.25 ms,
+//! `tests/model_numerics.rs`) but not across the ball's unloading at a defect edge, which
+//! the error control resolves with steps down to ~1 µs. Its error estimate (against the
+//! exponential trapezoid on the same stages) is O(h³) and pessimistic, so the adaptive
+//! method takes smaller steps than the fixed-step study shows to be needed, with 25–30 %
+//! rejected. On the library's resonance sweeps (strongly nonlinear near the first mode,
+//! where the bearing rows lose contact, and many short integrations) it was 2–3 times
+//! *slower* than DOPRI5. DOPRI5 therefore stays the default for `simulate`, sweeps and
+//! library builds; `--method etd4` and a grid's `[simulation] method = "etd4"` select the
+//! exponential method.
 //!
 //! The solver returns its [`SolverStats`] with the final state, on success and on failure.
 //!
@@ -25,7 +66,23 @@
 use serde::{Deserialize, Serialize};
 
 mod dopri5;
+mod etd;
+pub mod modal;
 mod rk4;
+
+pub use modal::ModalError;
+
+/// A harmonic term b·sin(ωt + φ) of a right-hand side, which the exponential integrator
+/// integrates exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Harmonic<const N: usize> {
+    /// b, in the units of y'.
+    pub amplitude: [f64; N],
+    /// ω, rad/s.
+    pub omega_rad_s: f64,
+    /// φ, rad.
+    pub phase_rad: f64,
+}
 
 /// A first-order system y' = f(t, y) of fixed dimension N.
 pub trait OdeSystem<const N: usize> {
@@ -42,6 +99,21 @@ pub trait OdeSystem<const N: usize> {
     /// infinity. The adaptive integrator ends a step there and restarts.
     fn next_breakpoint(&self, _t: f64) -> f64 {
         f64::INFINITY
+    }
+
+    /// The linear part A of f for the exponential integrator, row-major
+    /// (`a[i][j]` ≈ ∂fᵢ/∂yⱼ), for the stretch of time around `t` on the smooth piece named
+    /// by `piece_time`: a Jacobian at a reference state, exact or approximate (the
+    /// integrator treats f − A·y explicitly, so A only has to hold the stiff part). `None`
+    /// (the default): the system has none, and the exponential method refuses it.
+    fn linear_part(&self, _t: f64, _piece_time: f64) -> Option<[[f64; N]; N]> {
+        None
+    }
+
+    /// A harmonic forcing b·sin(ωt + φ) that f contains, if any: the exponential
+    /// integrator then integrates it exactly with the linear part.
+    fn harmonic_forcing(&self) -> Option<Harmonic<N>> {
+        None
     }
 }
 
@@ -61,6 +133,24 @@ pub enum Method {
         /// Relative tolerance.
         rtol: f64,
         /// Honour the system's breakpoints (restart there). On by default.
+        breakpoints: bool,
+    },
+    /// Exponential Runge–Kutta (ETDRK4) in the modal coordinates of the system's linear
+    /// part, with error control: the stiff modes are propagated exactly, so the step
+    /// follows the accuracy of the nonlinear rest, not the stability of the fastest mode.
+    /// Needs [`OdeSystem::linear_part`].
+    Etd4 {
+        /// Relative tolerance of the local error estimate (an O(h³) estimate: see the
+        /// comparison in this module's docs for the global error it gives).
+        rtol: f64,
+        /// Honour the system's breakpoints (restart there).
+        breakpoints: bool,
+    },
+    /// ETDRK4 with a fixed step (for convergence studies).
+    Etd4Fixed {
+        /// Step, s.
+        step_s: f64,
+        /// Land on the system's breakpoints.
         breakpoints: bool,
     },
 }
@@ -85,6 +175,9 @@ pub struct SolverOptions<const N: usize> {
     pub max_step_s: f64,
     /// Give up after this many steps (default 100 million).
     pub max_steps: u64,
+    /// Exponential methods: re-evaluate the linear part this often, s (default 20 ms; it
+    /// is re-evaluated at every breakpoint too).
+    pub relinearize_s: f64,
 }
 
 impl<const N: usize> SolverOptions<N> {
@@ -95,6 +188,7 @@ impl<const N: usize> SolverOptions<N> {
             atol,
             max_step_s: f64::INFINITY,
             max_steps: 100_000_000,
+            relinearize_s: 0.02,
         }
     }
 }
@@ -138,6 +232,9 @@ pub struct SolverStats {
     pub rhs_evaluations: u64,
     /// Breakpoints at which the integration was restarted.
     pub breakpoint_restarts: u64,
+    /// Evaluations and modal decompositions of the linear part (exponential method).
+    #[serde(default)]
+    pub linearizations: u64,
 }
 
 /// The end of a solve.
@@ -267,7 +364,70 @@ where
             }
             dopri5::integrate(sys, t0, y0, sampling, opts, rtol, breakpoints, sink)
         }
+        Method::Etd4 { rtol, breakpoints } => {
+            if !(rtol.is_finite() && rtol > 1e-15 && rtol < 1.0) {
+                return Err(SolveError::BadOption {
+                    what: "relative tolerance",
+                    value: rtol,
+                    expected: "a tolerance in (1e-15, 1)",
+                });
+            }
+            check_etd(opts)?;
+            etd::integrate(
+                sys,
+                t0,
+                y0,
+                sampling,
+                opts,
+                etd::Stepping::Adaptive { rtol },
+                breakpoints,
+                opts.relinearize_s,
+                sink,
+            )
+        }
+        Method::Etd4Fixed {
+            step_s,
+            breakpoints,
+        } => {
+            if !(step_s.is_finite() && step_s > 0.0) {
+                return Err(SolveError::BadOption {
+                    what: "ETD4 step (s)",
+                    value: step_s,
+                    expected: "a finite step > 0",
+                });
+            }
+            check_etd(opts)?;
+            etd::integrate(
+                sys,
+                t0,
+                y0,
+                sampling,
+                opts,
+                etd::Stepping::Fixed { step_s },
+                breakpoints,
+                opts.relinearize_s,
+                sink,
+            )
+        }
     }
+}
+
+fn check_etd<const N: usize>(opts: &SolverOptions<N>) -> Result<(), SolveError> {
+    if let Some(a) = opts.atol.iter().find(|a| !(a.is_finite() && **a > 0.0)) {
+        return Err(SolveError::BadOption {
+            what: "absolute tolerance",
+            value: *a,
+            expected: "finite tolerances > 0",
+        });
+    }
+    if !(opts.relinearize_s.is_finite() && opts.relinearize_s > 0.0) {
+        return Err(SolveError::BadOption {
+            what: "re-linearisation interval (s)",
+            value: opts.relinearize_s,
+            expected: "a finite interval > 0",
+        });
+    }
+    Ok(())
 }
 
 /// Hand `sink` every sample at or before `t0` (they all get `y0`); returns the index of the

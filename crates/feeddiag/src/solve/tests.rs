@@ -247,3 +247,154 @@ fn unstable_rk4_is_reported() {
     );
     assert!(matches!(r, Err(SolveError::NonFinite { .. })), "{r:?}");
 }
+
+/// y'' + 2ζω·y' + ω²·y = F·sin(Ωt + φ): linear, so the exponential method integrates it
+/// exactly (to round-off) with any step; the closed form is the steady response plus the
+/// damped transient that meets y(0) = y'(0) = 0.
+struct Forced {
+    omega: f64,
+    zeta: f64,
+    force: f64,
+    w_exc: f64,
+    phase: f64,
+}
+
+impl Forced {
+    fn a(&self) -> [[f64; 2]; 2] {
+        [
+            [0.0, 1.0],
+            [-self.omega * self.omega, -2.0 * self.zeta * self.omega],
+        ]
+    }
+    fn exact(&self, t: f64) -> f64 {
+        // Steady state: Re(X·e^{i(Ωt+φ)}) with the forcing Im(F·e^{i(Ωt+φ)}).
+        let (w, z, o) = (self.omega, self.zeta, self.w_exc);
+        let den_re = w * w - o * o;
+        let den_im = 2.0 * z * w * o;
+        let d2 = den_re * den_re + den_im * den_im;
+        // X = F / (den_re + i·den_im); y_p = Im(X·e^{iψ}).
+        let (xr, xi) = (self.force * den_re / d2, -self.force * den_im / d2);
+        let yp = |t: f64| {
+            let ps = o * t + self.phase;
+            xr * ps.sin() + xi * ps.cos()
+        };
+        let ypd = |t: f64| {
+            let ps = o * t + self.phase;
+            o * (xr * ps.cos() - xi * ps.sin())
+        };
+        // Transient e^{-ζωt}(c1 cos ω_d t + c2 sin ω_d t) with y(0) = -yp(0), y'(0) = -yp'(0).
+        let wd = w * (1.0 - z * z).sqrt();
+        let c1 = -yp(0.0);
+        let c2 = (-ypd(0.0) + z * w * c1) / wd;
+        yp(t) + (-z * w * t).exp() * (c1 * (wd * t).cos() + c2 * (wd * t).sin())
+    }
+}
+
+impl OdeSystem<2> for Forced {
+    fn rhs(&self, t: f64, y: &[f64; 2], dy: &mut [f64; 2], _p: f64) {
+        let a = self.a();
+        dy[0] = y[1];
+        dy[1] = a[1][0] * y[0] + a[1][1] * y[1] + self.force * (self.w_exc * t + self.phase).sin();
+    }
+    fn linear_part(&self, _t: f64, _p: f64) -> Option<[[f64; 2]; 2]> {
+        Some(self.a())
+    }
+    fn harmonic_forcing(&self) -> Option<Harmonic<2>> {
+        Some(Harmonic {
+            amplitude: [0.0, self.force],
+            omega_rad_s: self.w_exc,
+            phase_rad: self.phase,
+        })
+    }
+}
+
+/// A stiff (2 kHz, 2 % damped) linear oscillator under a 120 Hz force: the exponential
+/// method is exact with steps of 5 ms (60 periods of the mode per step), fixed or
+/// adaptive, its dense output included; DOPRI5 would need steps below 0.3 ms to stay
+/// stable.
+#[test]
+fn etd4_is_exact_on_a_forced_linear_oscillator() {
+    let sys = Forced {
+        omega: 2.0 * std::f64::consts::PI * 2000.0,
+        zeta: 0.02,
+        force: 1e3,
+        w_exc: 2.0 * std::f64::consts::PI * 120.0,
+        phase: 0.3,
+    };
+    let s = Sampling {
+        start_s: 0.0,
+        rate_hz: 997.0,
+        count: 500,
+    };
+    let scale = (0..2000)
+        .map(|k| sys.exact(k as f64 * 2.5e-4).abs())
+        .fold(0.0, f64::max);
+    for method in [
+        Method::Etd4Fixed {
+            step_s: 5e-3,
+            breakpoints: true,
+        },
+        Method::Etd4 {
+            rtol: 1e-8,
+            breakpoints: true,
+        },
+    ] {
+        let mut worst = 0.0f64;
+        let mut opts = SolverOptions::new(method, [1e-12, 1e-9]);
+        opts.max_step_s = 5e-3;
+        let sol = integrate(&sys, 0.0, [0.0, 0.0], &s, &opts, |_, t, y| {
+            worst = worst.max((y[0] - sys.exact(t)).abs())
+        })
+        .unwrap();
+        assert!(
+            worst < 1e-10 * scale,
+            "{method:?}: error {worst:e} of {scale:e}"
+        );
+        assert!(sol.stats.steps <= 130, "{method:?}: {:?}", sol.stats);
+    }
+}
+
+/// A system without a linear part is refused by the exponential method, with a message.
+#[test]
+fn etd4_needs_a_linear_part() {
+    let sys = Oscillator { omega: 1.0 };
+    let s = Sampling {
+        start_s: 0.0,
+        rate_hz: 10.0,
+        count: 5,
+    };
+    let r = integrate(
+        &sys,
+        0.0,
+        [1.0, 0.0],
+        &s,
+        &SolverOptions::new(
+            Method::Etd4 {
+                rtol: 1e-6,
+                breakpoints: true,
+            },
+            [1e-9; 2],
+        ),
+        |_, _, _| {},
+    );
+    assert!(matches!(r, Err(SolveError::BadOption { .. })), "{r:?}");
+}
+
+/// The φ-functions agree between their series and their closed forms where both hold.
+#[test]
+fn phi_functions_series_and_closed_form_agree() {
+    use nalgebra::Complex;
+    for z in [
+        Complex::new(0.49, 0.0),
+        Complex::new(-0.3, 0.39),
+        Complex::new(0.0, -0.499),
+    ] {
+        let (e, p1, p2, p3) = etd::phi123_for_tests(z);
+        let one = Complex::new(1.0, 0.0);
+        let ez = z.exp();
+        assert!((e - ez).norm() < 1e-15);
+        assert!((p1 - (ez - one) / z).norm() < 1e-14);
+        assert!((p2 - ((ez - one) / z - one) / z).norm() < 1e-13);
+        assert!((p3 - (((ez - one) / z - one) / z - Complex::new(0.5, 0.0)) / z).norm() < 1e-12);
+    }
+}
