@@ -142,7 +142,8 @@ impl<const N: usize> StepCoef<N> {
 /// coefficients of each step size are computed once per linear part.
 #[inline]
 fn ladder(h: f64) -> (i32, f64) {
-    let level = (4.0 * h.log2()).floor() as i32;
+    // The small offset keeps a ladder value on its own rung despite round-off in log2.
+    let level = (4.0 * h.log2() + 1e-9).floor() as i32;
     (level, (f64::from(level) * 0.25).exp2())
 }
 
@@ -417,11 +418,11 @@ where
             }
             exact.as_ref().unwrap_or_else(|| unreachable!())
         } else {
-            let (level, _) = ladder(step);
-            let pos = match cache.iter().position(|(l, _)| *l == level) {
+            // Keyed by the step itself: every adaptive step is a ladder value.
+            let pos = match cache.iter().position(|(_, c)| c.h == step) {
                 Some(p) => p,
                 None => {
-                    cache.push((level, StepCoef::new(&lin, step)));
+                    cache.push((ladder(step).0, StepCoef::new(&lin, step)));
                     cache.len() - 1
                 }
             };
@@ -453,10 +454,12 @@ where
             sys, &lin, t_new, rot_end, &uc, p_end, &mut nc, &mut yc, &mut stats,
         );
         let mut errm = [zero; N];
+        let mut errb = [zero; N];
         for kk in 0..m {
             let c = &coef[kk];
             un[kk] = c.e_full * u[kk] + c.b1 * nu[kk] + c.b2 * (na[kk] + nb[kk]) + c.b4 * nc[kk];
             errm[kk] = c.b2 * (na[kk] + nb[kk] - nu[kk] - nc[kk]);
+            errb[kk] = c.b2 * (na[kk] - nb[kk]);
         }
         let accept_err = match stepping {
             Stepping::Fixed { .. } => {
@@ -469,14 +472,19 @@ where
                 0.0
             }
             Stepping::Adaptive { .. } => {
-                let mut ep = [0.0; N];
+                // Two indicators, the larger counts: the curvature of the remainder in
+                // time (the quadrature's error), and the disagreement of the two midpoint
+                // stages (the stages' error, large where the remainder has a kink).
+                let (mut ep, mut eb) = ([0.0; N], [0.0; N]);
                 lin.basis.reconstruct(&errm, &mut ep);
-                let mut err = 0.0;
+                lin.basis.reconstruct(&errb, &mut eb);
+                let (mut e1, mut e2) = (0.0, 0.0);
                 for i in 0..N {
                     let sc = atol[i] + rtol * y[i].abs().max(yc[i].abs());
-                    err += (ep[i] / sc) * (ep[i] / sc);
+                    e1 += (ep[i] / sc) * (ep[i] / sc);
+                    e2 += (eb[i] / sc) * (eb[i] / sc);
                 }
-                (err / N as f64).sqrt()
+                (e1.max(e2) / N as f64).sqrt()
             }
         };
         if !accept_err.is_finite() {

@@ -153,7 +153,8 @@ impl<const N: usize> ModalBasis<N> {
             let real = self.weight[k] == 1.0;
             let mut mu = self.lambda[k];
             let mut x = self.right[k];
-            for _ in 0..2 {
+            let mut converged = false;
+            for _ in 0..3 {
                 let mut s = [[zero; N]; N];
                 for i in 0..N {
                     for j in 0..N {
@@ -164,47 +165,50 @@ impl<const N: usize> ModalBasis<N> {
                 let Some(nx) = solve(s, x) else {
                     return Self::new(a);
                 };
-                let n = nx.iter().fold(0.0f64, |m, v| m.max(v.norm()));
-                if !(n.is_finite() && n > 0.0) {
+                let n2 = nx.iter().fold(0.0f64, |m, v| m.max(v.norm_sqr()));
+                if !(n2.is_finite() && n2 > 0.0) {
                     return Self::new(a);
                 }
+                let inv_n = 1.0 / n2.sqrt();
                 for i in 0..N {
-                    x[i] = nx[i] / n;
+                    x[i] = nx[i] * inv_n;
                 }
-                // Two-sided Rayleigh quotient with the old left vector.
+                // Two-sided Rayleigh quotient with the old left vector, and the residual.
                 let l = &self.left[k];
                 let (mut num, mut den) = (zero, zero);
+                let mut ax = [zero; N];
                 for i in 0..N {
-                    let mut ax = zero;
                     for j in 0..N {
-                        ax += x[j] * a[i][j];
+                        ax[i] += x[j] * a[i][j];
                     }
-                    num += l[i] * ax;
+                    num += l[i] * ax[i];
                     den += l[i] * x[i];
                 }
-                if den.norm() == 0.0 {
+                if den.norm_sqr() == 0.0 {
                     return Self::new(a);
                 }
                 mu = num / den;
-            }
-            if real {
-                mu = C64::new(mu.re, 0.0);
-                for v in &mut x {
-                    *v = C64::new(v.re, 0.0);
+                if real {
+                    mu = C64::new(mu.re, 0.0);
+                    for v in &mut x {
+                        *v = C64::new(v.re, 0.0);
+                    }
+                }
+                let mut res = 0.0f64;
+                for i in 0..N {
+                    let mut axi = zero;
+                    for j in 0..N {
+                        axi += x[j] * a[i][j];
+                    }
+                    res = res.max((axi - mu * x[i]).norm_sqr());
+                }
+                // x is max-normalised to 1.
+                if res <= 1e-18 * mu.norm_sqr() {
+                    converged = true;
+                    break;
                 }
             }
-            // Converged: the residual of A·x = μ·x is at round-off.
-            let mut res = 0.0f64;
-            let mut xn = 0.0f64;
-            for i in 0..N {
-                let mut ax = zero;
-                for j in 0..N {
-                    ax += x[j] * a[i][j];
-                }
-                res = res.max((ax - mu * x[i]).norm());
-                xn = xn.max(x[i].norm());
-            }
-            if !(res <= 1e-9 * mu.norm().max(1e-300) * xn) {
+            if !converged {
                 return Self::new(a);
             }
             out.lambda[k] = mu;
@@ -269,48 +273,74 @@ impl<const N: usize> ModalBasis<N> {
     }
 }
 
-/// Solve S·x = b by Gaussian elimination with partial pivoting; `None` if singular.
-fn solve<const N: usize>(mut s: [[C64; N]; N], mut b: [C64; N]) -> Option<[C64; N]> {
-    for c in 0..N {
-        let p = (c..N).max_by(|&i, &j| s[i][c].norm_sqr().total_cmp(&s[j][c].norm_sqr()))?;
-        if s[p][c].norm_sqr() == 0.0 {
-            return None;
+/// LU factors of a square complex matrix with partial pivoting (row swaps in `perm`).
+struct Lu<const N: usize> {
+    lu: [[C64; N]; N],
+    perm: [usize; N],
+}
+
+impl<const N: usize> Lu<N> {
+    /// Factor `s`; `None` if singular.
+    fn new(mut s: [[C64; N]; N]) -> Option<Self> {
+        let mut perm = [0usize; N];
+        for (i, p) in perm.iter_mut().enumerate() {
+            *p = i;
         }
-        s.swap(c, p);
-        b.swap(c, p);
-        let inv = s[c][c].inv();
-        for r in c + 1..N {
-            let f = s[r][c] * inv;
-            if f.norm_sqr() == 0.0 {
-                continue;
+        for c in 0..N {
+            let p = (c..N).max_by(|&i, &j| s[i][c].norm_sqr().total_cmp(&s[j][c].norm_sqr()))?;
+            if s[p][c].norm_sqr() == 0.0 {
+                return None;
             }
-            for j in c..N {
-                let v = s[c][j];
-                s[r][j] -= f * v;
+            s.swap(c, p);
+            perm.swap(c, p);
+            let inv = s[c][c].inv();
+            for r in c + 1..N {
+                let f = s[r][c] * inv;
+                s[r][c] = f;
+                for j in c + 1..N {
+                    let v = s[c][j];
+                    s[r][j] -= f * v;
+                }
             }
-            let v = b[c];
-            b[r] -= f * v;
         }
+        Some(Lu { lu: s, perm })
     }
-    let mut x = [C64::new(0.0, 0.0); N];
-    for r in (0..N).rev() {
-        let mut acc = b[r];
-        for j in r + 1..N {
-            acc -= s[r][j] * x[j];
+
+    /// x with S·x = b.
+    fn solve(&self, b: &[C64; N]) -> [C64; N] {
+        let mut x = [C64::new(0.0, 0.0); N];
+        for r in 0..N {
+            let mut acc = b[self.perm[r]];
+            for j in 0..r {
+                acc -= self.lu[r][j] * x[j];
+            }
+            x[r] = acc;
         }
-        x[r] = acc / s[r][r];
+        for r in (0..N).rev() {
+            let mut acc = x[r];
+            for j in r + 1..N {
+                acc -= self.lu[r][j] * x[j];
+            }
+            x[r] = acc / self.lu[r][r];
+        }
+        x
     }
-    Some(x)
+}
+
+/// Solve S·x = b; `None` if singular.
+fn solve<const N: usize>(s: [[C64; N]; N], b: [C64; N]) -> Option<[C64; N]> {
+    Lu::new(s).map(|lu| lu.solve(&b))
 }
 
 /// The inverse of `v` (rows of the result are the rows of V⁻¹); `None` if singular.
 fn invert<const N: usize>(v: [[C64; N]; N]) -> Option<[[C64; N]; N]> {
     let zero = C64::new(0.0, 0.0);
+    let lu = Lu::new(v)?;
     let mut inv = [[zero; N]; N];
     for c in 0..N {
         let mut e = [zero; N];
         e[c] = C64::new(1.0, 0.0);
-        let x = solve(v, e)?;
+        let x = lu.solve(&e);
         for r in 0..N {
             inv[r][c] = x[r];
         }
