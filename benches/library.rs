@@ -61,6 +61,17 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(build_point(&grid, &plan, black_box(index)).is_ok()))
         });
     }
+    // The same rectangle point with the exponential integrator (`method = "etd4"`).
+    if let Ok(spec_etd) = GridSpec::from_toml_str(
+        &GRID.replace("rtol = 1e-6", "rtol = 3e-6\nmethod = \"etd4\""),
+        "bench",
+    ) {
+        if let Ok(grid_etd) = Grid::new(spec_etd, Machine::liu2023()) {
+            group.bench_function("point_rectangle_1s_10kHz_etd4", |b| {
+                b.iter(|| black_box(build_point(&grid_etd, &plan, black_box(1)).is_ok()))
+            });
+        }
+    }
     let Ok(healthy) = healthy_curves(&grid, &[0]) else {
         return;
     };

@@ -1,6 +1,9 @@
 //! One simulated second of the paper's default case (half-sine defect L = 5, B = 3,
-//! H_d = 1 mm; ω_n = 16 rad/s; F0 = 50 N at 120 Hz), sampled at 10 kHz, by the adaptive
-//! solver at rtol 1e-6 and by the paper's RK4; and the cost of one right-hand side.
+//! H_d = 1 mm; ω_n = 16 rad/s; F0 = 50 N at 120 Hz), sampled at 10 kHz, from rest, by
+//! DOPRI5 at rtol 1e-6, by the exponential method at rtol 3e-6 (the tolerance at which its
+//! global error is no worse than DOPRI5's at 1e-6, `tests/model_numerics.rs`) and by the
+//! paper's RK4; the cost of one right-hand side and of one modal decomposition of the
+//! linear part.
 
 use std::hint::black_box;
 
@@ -8,6 +11,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use feeddiag::defect::Defect;
 use feeddiag::model::{FeedSystem, Problem};
 use feeddiag::simulate::{simulate_system, SimulationSpec};
+use feeddiag::solve::modal::ModalBasis;
 use feeddiag::solve::{Method, OdeSystem};
 
 fn bench(c: &mut Criterion) {
@@ -31,6 +35,13 @@ fn bench(c: &mut Criterion) {
         });
         g.bench_function(format!("{name}/dopri5_rtol1e-6"), |b| {
             b.iter(|| black_box(simulate_system(p, &sys, &s).unwrap()))
+        });
+        let e = one_second(Method::Etd4 {
+            rtol: 3e-6,
+            breakpoints: true,
+        });
+        g.bench_function(format!("{name}/etd4_rtol3e-6"), |b| {
+            b.iter(|| black_box(simulate_system(p, &sys, &e).unwrap()))
         });
     }
     let sys = FeedSystem::new(&faulty).unwrap();
@@ -59,6 +70,17 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    g.finish();
+
+    let mut g = c.benchmark_group("linear_part");
+    let sys = FeedSystem::new(&faulty).unwrap();
+    g.bench_function("jacobian", |b| {
+        b.iter(|| black_box(sys.jacobian(black_box(0.05), &y, 0.05)))
+    });
+    let a = sys.linear_part(0.05, 0.05).unwrap();
+    g.bench_function("modal_decomposition", |b| {
+        b.iter(|| black_box(ModalBasis::new(black_box(&a)).is_ok()))
+    });
     g.finish();
 }
 

@@ -495,7 +495,7 @@ where
         }
         if accept_err > 1.0 {
             stats.rejected_steps += 1;
-            let fac = (SAFETY * accept_err.powf(-1.0 / 3.0)).clamp(FAC_MIN, 1.0);
+            let fac = (SAFETY * accept_err.cbrt().recip()).clamp(FAC_MIN, 1.0);
             h = match stepping {
                 Stepping::Adaptive { .. } => ladder(step * fac).1,
                 Stepping::Fixed { .. } => step * fac,
@@ -529,7 +529,7 @@ where
         }
         // Next step size.
         if let Stepping::Adaptive { .. } = stepping {
-            let fac = (SAFETY * accept_err.max(1e-10).powf(-1.0 / 3.0)).clamp(1.0, FAC_MAX);
+            let fac = (SAFETY * accept_err.max(1e-10).cbrt().recip()).clamp(1.0, FAC_MAX);
             let new = if !last_rejected && fac >= KEEP_BELOW {
                 ladder((step * fac).min(h_max)).1
             } else {

@@ -15,17 +15,25 @@ pub(crate) type C64 = Complex<f64>;
 
 /// The modal basis of one linear part.
 #[derive(Debug, Clone)]
-pub(crate) struct ModalBasis<const N: usize> {
+pub struct ModalBasis<const N: usize> {
     /// Number of kept modes (≤ N).
-    pub m: usize,
+    pub(crate) m: usize,
     /// Eigenvalues λᵢ, 1/s.
-    pub lambda: [C64; N],
+    pub(crate) lambda: [C64; N],
     /// Right eigenvectors rᵢ (columns of V).
-    pub right: [[C64; N]; N],
+    pub(crate) right: [[C64; N]; N],
     /// Left eigenvectors lᵢ (rows of V⁻¹), so that lᵢ·rⱼ = δᵢⱼ.
-    pub left: [[C64; N]; N],
+    pub(crate) left: [[C64; N]; N],
     /// 2 for a complex mode standing for its conjugate pair, 1 for a real mode.
-    pub weight: [f64; N],
+    pub(crate) weight: [f64; N],
+}
+
+impl<const N: usize> ModalBasis<N> {
+    /// The kept eigenvalues (one of each conjugate pair, Im λ ≥ 0), by frequency, 1/s:
+    /// (real part, imaginary part).
+    pub fn eigenvalues(&self) -> Vec<(f64, f64)> {
+        self.lambda[..self.m].iter().map(|l| (l.re, l.im)).collect()
+    }
 }
 
 /// Why a linear part has no usable modal basis.
@@ -248,7 +256,7 @@ impl<const N: usize> ModalBasis<N> {
 
     /// w = V⁻¹·y for the kept modes.
     #[inline]
-    pub fn project(&self, y: &[f64; N], w: &mut [C64; N]) {
+    pub(crate) fn project(&self, y: &[f64; N], w: &mut [C64; N]) {
         for k in 0..self.m {
             let l = &self.left[k];
             let mut s = C64::new(0.0, 0.0);
@@ -261,7 +269,7 @@ impl<const N: usize> ModalBasis<N> {
 
     /// y = Σ weightₖ·Re(rₖ·wₖ).
     #[inline]
-    pub fn reconstruct(&self, w: &[C64; N], y: &mut [f64; N]) {
+    pub(crate) fn reconstruct(&self, w: &[C64; N], y: &mut [f64; N]) {
         *y = [0.0; N];
         for k in 0..self.m {
             let (wr, wi) = (self.weight[k] * w[k].re, self.weight[k] * w[k].im);
