@@ -10,13 +10,15 @@
 //! limited by how fast g changes, not by the fastest mode — and g by the fourth-order
 //! exponential quadrature of ETDRK4 over four stages.
 //!
-//! - Error control: the difference between ETDRK4 and the second-order exponential
-//!   trapezoid on the same stages, h·(2φ₂ − 4φ₃)(N_a + N_b − N_u − N_c), an O(h³)
-//!   estimate (so the step follows tol^{1/3}; the global error falls faster, see
-//!   `tests/model_numerics.rs`), in the same scaled RMS norm as DOPRI5.
-//! - The step is kept when the controller asks for less than 25 % more, so the
-//!   per-mode coefficients (one complex exponential and the φ-functions) are recomputed
-//!   only when h changes.
+//! - Error control: the larger of two indicators in the same scaled RMS norm as DOPRI5:
+//!   the difference between ETDRK4 and the second-order exponential trapezoid on the same
+//!   stages, h·(2φ₂ − 4φ₃)(N_a + N_b − N_u − N_c), an O(h³) estimate (so the step follows
+//!   tol^{1/3}; the global error falls faster, see `tests/model_numerics.rs`), and the
+//!   disagreement of the two midpoint stages, h·(2φ₂ − 4φ₃)(N_a − N_b), which grows where
+//!   the rest g has a kink (a ball losing contact).
+//! - Step sizes lie on a ladder of quarter octaves, so the per-mode coefficients are
+//!   computed once per step size and linear part, not at every step.
+//! - The step is kept when the controller asks for less than 25 % more.
 //! - Restarts at breakpoints as DOPRI5 does; the linear part is re-evaluated at each
 //!   breakpoint (it may depend on the smooth piece) and every `relinearize_s` of time (it
 //!   may depend on time).

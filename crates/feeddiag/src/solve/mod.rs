@@ -25,18 +25,26 @@
 //! -5e-4,3e-6`; times on one core of the shared 2-core machine in the same run, so compare
 //! the ratios):
 //!
-//! | case | method | global error | RHS | linear parts | steps (rejected) | time |
-//! |---|---|---|---|---|---|---|
-//! | healthy | DOPRI5 rtol 1e-6 | 5.2e-6 | 89 120 | — | 13 892 (961) | 7.0 ms |
-//! | healthy | ETD4 rtol 3e-6 | 2.6e-6 | 12 718 | 50 | 2 704 (634) | 3.4 ms |
-//! | healthy | ETD4 fixed 0.5 ms | 3.3e-6 | 8 000 | 50 | 2 000 (0) | 2.0 ms |
-//! | default defect | DOPRI5 rtol 1e-6 | 5.0e-6 | 118 120 | — | 17 797 (1 880) | 11.4 ms |
-//! | default defect | ETD4 rtol 3e-6 | 2.2e-6 | 34 076 | 84 | 6 980 (2 052) | 8.5 ms |
-//! | default defect | ETD4 fixed 0.5 ms | 6.4e-2 | 8 080 | 84 | 2 020 (0) | 3.9 ms |
+//! | case | method | global error | RHS | linear parts | steps (rejected) | time | instructions |
+//! |---|---|---|---|---|---|---|---|
+//! | healthy | DOPRI5 rtol 1e-6 | 5.2e-6 | 89 120 | — | 13 892 (961) | 4.7 ms | 41.4 M |
+//! | healthy | ETD4 rtol 3e-6 | 2.6e-6 | 12 718 | 50 | 2 704 (634) | 2.1 ms | 24.9 M |
+//! | healthy | ETD4 fixed 0.5 ms | 3.3e-6 | 8 000 | 50 | 2 000 (0) | 1.4 ms | |
+//! | default defect | DOPRI5 rtol 1e-6 | 5.0e-6 | 118 120 | — | 17 797 (1 880) | 7.5 ms | 81.6 M |
+//! | default defect | ETD4 rtol 3e-6 | 2.2e-6 | 34 080 | 84 | 6 981 (2 052) | 6.2 ms | 65.2 M |
+//! | default defect | ETD4 fixed 0.5 ms | 6.4e-2 | 8 080 | 84 | 2 020 (0) | 1.5 ms | |
+//!
+//! (Instructions: `valgrind --tool=callgrind --toggle-collect='feeddiag::solve::integrate*'
+//! feeddiag simulate --shape none|half-sine --settle 0 --duration 1 --method dopri5 --rtol
+//! 1e-6` or `--method etd4 --rtol 3e-6`.) The global error of ETD4 against its tolerance:
+//! 4.2e-7, 2.6e-6, 3.8e-6, 1.9e-5 healthy and 5.7e-7, 2.2e-6, 6.0e-6, 2.6e-5 with the
+//! default defect at rtol 2e-6, 3e-6, 4e-6, 6e-6.
 //!
 //! ETD4 needs 5–7 times fewer right-hand sides than DOPRI5 at a smaller global error,
-//! and is 1.3–2.1 times faster in time: each of its stages also projects onto the modes
-//! and back (~3× the cost of the 25 ns right-hand side). Fixed steps of 0.5 ms are
+//! and is 1.2–2.3 times faster in time (1.25–1.7 times fewer instructions): each of its
+//! stages also projects onto the modes and back (~3× the cost of the 25 ns right-hand
+//! side), and the defect case spends ~70 steps of about 1 µs at each ball's loss and
+//! recovery of contact (the force's (δ − H)^1.5 kink, which no breakpoint announces). Fixed steps of 0.5 ms are
 //! accurate on the healthy case (order 4: 5.2e-5, 3.3e-6, 2.2e-7 at 1, 0.5, 0.25 ms,
 //! `tests/model_numerics.rs`) but not across the ball's unloading at a defect edge, which
 //! the error control resolves with steps down to ~1 µs. Its error estimate (against the
