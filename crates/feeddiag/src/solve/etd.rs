@@ -27,6 +27,10 @@
 //!   fourth-order approximation as the step, evaluated with one complex multiplication
 //!   per mode and sample.
 
+// Index loops over several small parallel arrays (modes × components) read as the
+// formulas do; iterator zips of four or five arrays would not.
+#![allow(clippy::needless_range_loop)]
+
 use super::modal::{ModalBasis, C64};
 use super::{
     emit_initial, Harmonic, OdeSystem, Sampling, Solution, SolveError, SolverOptions, SolverStats,

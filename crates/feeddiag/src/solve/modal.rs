@@ -8,6 +8,10 @@
 //! weight 2 for a kept complex mode and 1 for a real one, so the integrator works on N
 //! real degrees of freedom, not 2N.
 
+// Index loops over several small parallel arrays (modes × components) read as the
+// formulas do; iterator zips of four or five arrays would not.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// A complex number.
