@@ -51,7 +51,9 @@ impl MachineArgs {
 /// carry it (or to override it).
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct SpeedArgs {
-    /// Motor speed ω_n, rad/s [default: 16].
+    /// Motor (shaft) speed ω_n, rad/s. The model's commands (simulate, sweep, machine)
+    /// default to 16 rad/s; for a recording, the file's own speed (a given speed that
+    /// differs from it is warned about).
     #[arg(
         long,
         value_name = "RAD_S",
@@ -100,14 +102,10 @@ pub struct ProblemArgs {
     /// Motor speed flags.
     #[command(flatten)]
     pub speed: SpeedArgs,
-    /// Excitation frequency f, Hz.
-    #[arg(
-        long = "freq",
-        value_name = "HZ",
-        default_value_t = 120.0,
-        allow_negative_numbers = true
-    )]
-    pub freq_hz: f64,
+    /// Excitation frequency f, Hz [default: 120] (not for `sweep`, which sweeps it:
+    /// --from, --to).
+    #[arg(long = "freq", value_name = "HZ", allow_negative_numbers = true)]
+    pub freq_hz: Option<f64>,
     /// Excitation amplitude F0, N.
     #[arg(
         long = "force",
@@ -119,37 +117,24 @@ pub struct ProblemArgs {
     /// Defect shape: none, rectangle, half-sine, triangle.
     #[arg(long, default_value = "none")]
     pub shape: String,
-    /// Defect depth H_d, mm.
-    #[arg(
-        long,
-        value_name = "MM",
-        default_value_t = 1.0,
-        allow_negative_numbers = true
-    )]
-    pub depth: f64,
-    /// Defect length L, mm.
-    #[arg(
-        long,
-        value_name = "MM",
-        default_value_t = 5.0,
-        allow_negative_numbers = true
-    )]
-    pub length: f64,
-    /// Defect width B, mm.
-    #[arg(
-        long,
-        value_name = "MM",
-        default_value_t = 3.0,
-        allow_negative_numbers = true
-    )]
-    pub width: f64,
-    /// Race of the defect: outer (the paper's case) or inner.
-    #[arg(long, default_value = "outer")]
-    pub race: String,
-    /// Row of the defect: left (the paper's) or right.
-    #[arg(long, default_value = "left")]
-    pub row: String,
-    /// Angle of the defect's leading edge, degrees [default: half a ball pitch, π/Z].
+    /// Defect depth H_d, mm [default: 1] (with --shape).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub depth: Option<f64>,
+    /// Defect length L, mm [default: 5] (with --shape).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub length: Option<f64>,
+    /// Defect width B, mm [default: 3] (with --shape).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub width: Option<f64>,
+    /// Race of the defect: outer (the paper's case) or inner [default: outer] (with
+    /// --shape).
+    #[arg(long)]
+    pub race: Option<String>,
+    /// Row of the defect: left (the paper's) or right [default: left] (with --shape).
+    #[arg(long)]
+    pub row: Option<String>,
+    /// Angle of the defect's leading edge, degrees [default: half a ball pitch, π/Z]
+    /// (with --shape).
     #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     pub defect_angle: Option<f64>,
     /// A further defect, as key=value pairs: shape=rectangle,depth=0.01,length=2,width=2,
@@ -213,13 +198,35 @@ impl ProblemArgs {
             let shape: Shape = self.shape.parse().context("--shape")?;
             v.push(Defect {
                 shape,
-                depth_mm: self.depth,
-                length_mm: self.length,
-                width_mm: self.width,
-                race: parse_race(&self.race)?,
-                row: parse_row(&self.row)?,
+                depth_mm: self.depth.unwrap_or(1.0),
+                length_mm: self.length.unwrap_or(5.0),
+                width_mm: self.width.unwrap_or(3.0),
+                race: parse_race(self.race.as_deref().unwrap_or("outer"))?,
+                row: parse_row(self.row.as_deref().unwrap_or("left"))?,
                 start_angle_rad: self.defect_angle.map(f64::to_radians),
             });
+        } else {
+            // The defect flags describe the --shape defect: without one they would be
+            // silently ignored.
+            let given: Vec<String> = [
+                self.depth.map(|x| format!("--depth {x}")),
+                self.length.map(|x| format!("--length {x}")),
+                self.width.map(|x| format!("--width {x}")),
+                self.race.as_ref().map(|x| format!("--race {x}")),
+                self.row.as_ref().map(|x| format!("--row {x}")),
+                self.defect_angle.map(|x| format!("--defect-angle {x}")),
+            ]
+            .into_iter()
+            .flatten()
+            .collect();
+            if !given.is_empty() {
+                bail!(
+                    "{}: no defect to apply {} to (give --shape rectangle, half-sine or triangle; \
+                     --defect adds further defects)",
+                    given.join(", "),
+                    if given.len() == 1 { "it" } else { "them" }
+                );
+            }
         }
         for s in &self.extra_defects {
             v.push(parse_defect_spec(s)?);
@@ -237,7 +244,7 @@ impl ProblemArgs {
             defects: self.defects()?,
             operating: OperatingPoint {
                 motor_speed_rad_s: self.speed.rad_s(16.0),
-                excitation_hz: self.freq_hz,
+                excitation_hz: self.freq_hz.unwrap_or(120.0),
                 force_n: self.force_n,
                 ..OperatingPoint::default()
             },
@@ -251,27 +258,42 @@ impl ProblemArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct SolverArgs {
     /// Length of the output window, s.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
     pub duration: f64,
     /// Time simulated from t = 0 before the output window opens, s.
-    #[arg(long, value_name = "S", default_value_t = 0.5)]
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.5,
+        allow_negative_numbers = true
+    )]
     pub settle: f64,
     /// Output sample rate, Hz.
-    #[arg(long = "fs", value_name = "HZ", default_value_t = 10_000.0)]
+    #[arg(
+        long = "fs",
+        value_name = "HZ",
+        default_value_t = 10_000.0,
+        allow_negative_numbers = true
+    )]
     pub fs_hz: f64,
     /// Integrator: dopri5 (adaptive, default) or rk4 (the paper's fixed step).
     #[arg(long, default_value = "dopri5")]
     pub method: String,
-    /// Relative tolerance of the adaptive integrator.
-    #[arg(long, default_value_t = 1e-6)]
-    pub rtol: f64,
-    /// Step of the RK4 integrator, s.
-    #[arg(long, value_name = "S", default_value_t = 1e-5)]
-    pub step: f64,
-    /// Do not restart the adaptive integrator at the defect's edges.
+    /// Relative tolerance of the adaptive integrator (dopri5) [default: 1e-6].
+    #[arg(long, allow_negative_numbers = true)]
+    pub rtol: Option<f64>,
+    /// Step of the fixed-step integrator (rk4), s [default: 1e-5].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub step: Option<f64>,
+    /// Do not restart the adaptive integrator (dopri5) at the defect's edges.
     #[arg(long)]
     pub no_breakpoints: bool,
-    /// Split RK4's fixed steps at the defect's edges (off: the paper's plain RK4).
+    /// Split the fixed steps (rk4) at the defect's edges (off: the paper's plain RK4).
     #[arg(long)]
     pub rk4_breakpoints: bool,
     /// Output quantity of the nut for records and features: displacement, velocity,
@@ -297,14 +319,30 @@ impl SolverArgs {
     /// An unknown method or output quantity.
     pub fn spec(&self) -> anyhow::Result<SimulationSpec> {
         let method = match self.method.as_str() {
-            "dopri5" => Method::Dopri5 {
-                rtol: self.rtol,
-                breakpoints: !self.no_breakpoints,
-            },
-            "rk4" => Method::Rk4 {
-                step_s: self.step,
-                breakpoints: !self.no_breakpoints && self.rk4_breakpoints,
-            },
+            "dopri5" => {
+                if let Some(s) = self.step {
+                    bail!("--step {s}: the step is rk4's (dopri5 chooses its own; --rtol sets its accuracy, or --method rk4)");
+                }
+                if self.rk4_breakpoints {
+                    bail!("--rk4-breakpoints: applies to --method rk4 (dopri5 restarts at the defect's edges unless --no-breakpoints)");
+                }
+                Method::Dopri5 {
+                    rtol: self.rtol.unwrap_or(1e-6),
+                    breakpoints: !self.no_breakpoints,
+                }
+            }
+            "rk4" => {
+                if let Some(r) = self.rtol {
+                    bail!("--rtol {r}: the tolerance is dopri5's (rk4 takes a fixed --step)");
+                }
+                if self.no_breakpoints {
+                    bail!("--no-breakpoints: applies to dopri5 (rk4 splits its steps at the defect's edges only with --rk4-breakpoints)");
+                }
+                Method::Rk4 {
+                    step_s: self.step.unwrap_or(1e-5),
+                    breakpoints: self.rk4_breakpoints,
+                }
+            }
             o => bail!("--method {o}: expected dopri5 or rk4"),
         };
         Ok(SimulationSpec {

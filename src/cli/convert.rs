@@ -36,6 +36,25 @@ pub struct Args {
 /// # Errors
 /// Unreadable input or unwritable output (exit status 2).
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    super::paths::refuse_same(&args.output, &args.input.file, "OUT", "IN")?;
+    if feeddiag::io::Format::from_extension(&args.output)
+        .filter(|f| *f != feeddiag::io::Format::Mat)
+        .is_none()
+    {
+        anyhow::bail!(
+            "OUT '{}': expected a .mcap, .wav or .csv file (the extension picks the format)",
+            args.output.display()
+        );
+    }
+    if args.salvage
+        && feeddiag::io::Format::from_extension(&args.input.file)
+            != Some(feeddiag::io::Format::Mcap)
+    {
+        anyhow::bail!(
+            "--salvage: recovers the samples before the damage of an MCAP file; '{}' is not one",
+            args.input.file.display()
+        );
+    }
     let opts = args.input.read_options();
     let is_mcap = Format::from_extension(&args.input.file) == Some(Format::Mcap);
     let record = if args.salvage && is_mcap {

@@ -102,7 +102,17 @@ fn build(a: &BuildArgs) -> Result<()> {
     if a.threads == Some(0) {
         bail!("--threads 0: expected at least 1");
     }
+    super::paths::refuse_same(&a.output, &a.grid, "-o", "grid")?;
     let grid = Grid::load(&a.grid).map_err(lib_err)?;
+    let machine = a
+        .grid
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default()
+        .join(&grid.spec.machine);
+    super::paths::refuse_same(&a.output, &machine, "-o", "machine of the grid")?;
+    let journal = library::journal::journal_path(&a.output);
+    super::paths::refuse_same(&journal, &a.grid, "the journal", "grid")?;
     let bar = super::progress::bar(0, a.quiet, "library");
     let progress = |done: usize, total: usize| {
         bar.set_length(total as u64);
@@ -119,8 +129,15 @@ fn build(a: &BuildArgs) -> Result<()> {
     if a.json {
         print_json(&report)?;
     } else {
+        let dropped = match report.journal_frames_dropped {
+            0 => String::new(),
+            n => format!(
+                ", {n} journal frame{} dropped as damaged or cut (rebuilt)",
+                if n == 1 { "" } else { "s" }
+            ),
+        };
         eprintln!(
-            "{}: {} entries ({} cells, {} resumed, shard {}) in {:.1} s",
+            "{}: {} entries ({} cells, {} resumed{dropped}, shard {}) in {:.1} s",
             report.output.display(),
             report.entries,
             report.cells,
@@ -133,6 +150,9 @@ fn build(a: &BuildArgs) -> Result<()> {
 }
 
 fn merge(a: &MergeArgs) -> Result<()> {
+    for input in &a.inputs {
+        super::paths::refuse_same(&a.output, input, "-o", "library")?;
+    }
     let report = library::merge_files(&a.inputs, &a.output).map_err(lib_err)?;
     if a.json {
         print_json(&report)?;

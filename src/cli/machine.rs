@@ -35,13 +35,29 @@ struct CalibrateArgs {
     #[command(flatten)]
     machine: MachineArgs,
     /// Measured natural frequency, Hz (e.g. 272.7, the paper's impact test).
-    #[arg(long, value_name = "HZ", required_unless_present = "frf")]
+    #[arg(
+        long,
+        value_name = "HZ",
+        required_unless_present = "frf",
+        allow_negative_numbers = true
+    )]
     natural_frequency: Option<f64>,
     /// Measured modal damping ratio.
-    #[arg(long, value_name = "ZETA", conflicts_with_all = ["half_power", "frf"])]
+    #[arg(
+        long,
+        value_name = "ZETA",
+        conflicts_with_all = ["half_power", "frf"],
+        allow_negative_numbers = true
+    )]
     damping_ratio: Option<f64>,
     /// Half-power frequencies of the measured peak, Hz: ζ = (F2 − F1)/(2 f_n) (Eq 30).
-    #[arg(long, num_args = 2, value_names = ["F1", "F2"], conflicts_with = "frf")]
+    #[arg(
+        long,
+        num_args = 2,
+        value_names = ["F1", "F2"],
+        conflicts_with = "frf",
+        allow_negative_numbers = true
+    )]
     half_power: Option<Vec<f64>>,
     /// A measured FRF as CSV (columns frequency_hz and amplitude, or the first two
     /// columns): f_n and ζ from its peak and half-power points.
@@ -62,8 +78,11 @@ struct CalibrateArgs {
     json: bool,
 }
 
+/// Largest FRF table read, bytes (a measured FRF is a few thousand rows).
+const MAX_FRF_BYTES: u64 = 64 << 20;
+
 fn read_frf(path: &std::path::Path) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
-    let text = std::fs::read_to_string(path)
+    let text = feeddiag::limits::read_to_string_bounded(path, MAX_FRF_BYTES, "an FRF table")
         .with_context(|| format!("cannot read FRF file '{}'", path.display()))?;
     let mut lines = text
         .lines()
@@ -120,6 +139,12 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
         calibrate, frf_modal, half_power_damping, FitParameter, ModalTarget,
     };
     let m = c.machine.machine()?;
+    if let Some(input) = &c.machine.machine {
+        super::paths::refuse_same(&c.output, input, "-o", "--machine")?;
+    }
+    if let Some(frf) = &c.frf {
+        super::paths::refuse_same(&c.output, frf, "-o", "--frf")?;
+    }
     let (fn_hz, zeta) = if let Some(path) = &c.frf {
         let (f, a) = read_frf(path)?;
         let (fp, z) = frf_modal(&f, &a).with_context(|| format!("FRF '{}'", path.display()))?;
@@ -160,7 +185,8 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
         mode: c.mode - 1,
         nut_position_m: m.screw.nut_start_m,
     };
-    let cal = calibrate(&m, &target, &fit)?;
+    let cal = calibrate(&m, &target, &fit)
+        .with_context(|| format!("calibrating '{}' to mode {} at {fn_hz} Hz", m.name, c.mode))?;
     let text = format!(
         "# Calibrated by `feeddiag machine calibrate` to mode {} at {} Hz{}.\n# Fitted: {}\n{}",
         c.mode,
@@ -169,7 +195,7 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
             .unwrap_or_default(),
         cal.fitted
             .iter()
-            .map(|f| format!("{:?} {} -> {}", f.parameter, f.before, f.after))
+            .map(|f| format!("{} {} -> {}", fit_name(f.parameter), f.before, f.after))
             .collect::<Vec<_>>()
             .join(", "),
         cal.machine.to_toml()
@@ -186,6 +212,14 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
         c.output.display()
     );
     Ok(())
+}
+
+/// A fitted parameter as `--fit` spells it.
+fn fit_name(p: feeddiag::machine::calibrate::FitParameter) -> String {
+    serde_json::to_value(p)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{p:?}").to_lowercase())
 }
 
 #[derive(Serialize)]

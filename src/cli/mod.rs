@@ -18,6 +18,7 @@ pub mod input;
 pub mod library;
 mod machine;
 mod matching;
+mod paths;
 mod plot;
 mod progress;
 mod simulate;
@@ -66,9 +67,82 @@ enum Command {
 #[error("internal error: {0}")]
 pub struct Internal(pub String);
 
+/// The limits of this machine, for `--help`.
+fn limits_help() -> String {
+    let b = feeddiag::limits::budget();
+    format!(
+        "Limits on this machine: what an input decides (a recording read whole, a \
+         simulation's samples, an analysis window's plans, a library's entries) may take at \
+         most {} of memory ({}; FEEDDIAG_MEMORY_LIMIT=BYTES sets it); a MAT file is read \
+         whole up to {}; machine and grid files up to {}. Beyond a limit, a command exits 2 \
+         naming the input and the limit.",
+        feeddiag::limits::human(b.bytes),
+        b.basis,
+        feeddiag::limits::human(feeddiag::io::max_in_memory_file_bytes()),
+        feeddiag::limits::human(feeddiag::limits::MAX_SPEC_FILE_BYTES),
+    )
+}
+
+/// The command line with the machine's limits in every command's `--help`.
+fn command() -> clap::Command {
+    use clap::CommandFactory;
+    fn add(cmd: clap::Command, text: &str) -> clap::Command {
+        let names: Vec<String> = cmd
+            .get_subcommands()
+            .map(|s| s.get_name().to_string())
+            .collect();
+        let mut cmd = cmd.after_help(text.to_string());
+        for n in names {
+            cmd = cmd.mut_subcommand(n, |s| add(s, text));
+        }
+        cmd
+    }
+    add(Cli::command(), &limits_help())
+}
+
+/// The error and its causes, each printed once: a cause whose text its parent's message
+/// already holds (`cannot read 'x': No such file or directory` over the I/O error) is
+/// not repeated.
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let t = cause.to_string();
+        if t.is_empty() || out.contains(&t) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&t);
+    }
+    out
+}
+
+/// On SIGINT, SIGTERM or SIGHUP: remove the temporary files of the outputs being written
+/// (a library build's journal stays, for `--resume`) and exit with 128 + the signal.
+fn install_signal_cleanup() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(sig) = signals.forever().next() {
+            let n = feeddiag::atomic::remove_temporaries();
+            if n > 0 {
+                eprintln!("interrupted: removed {n} unfinished output file(s)");
+            }
+            std::process::exit(128 + sig);
+        }
+    });
+}
+
 /// Parse the command line, run it, and map the outcome to an exit code.
 pub fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    use clap::FromArgMatches;
+    let parsed = command()
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m));
+    let cli = match parsed {
         Ok(cli) => cli,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
@@ -76,6 +150,7 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    install_signal_cleanup();
     let outcome = std::panic::catch_unwind(|| run(cli));
     match outcome {
         Ok(Ok(())) => ExitCode::SUCCESS,
@@ -83,7 +158,7 @@ pub fn main() -> ExitCode {
             if is_broken_pipe(&e) {
                 return ExitCode::SUCCESS;
             }
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             if e.chain().any(|c| c.is::<Internal>()) {
                 ExitCode::from(3)
             } else {

@@ -24,16 +24,16 @@ pub struct Args {
     /// more columns on request), .wav or .mcap (the output quantity with its metadata).
     #[arg(short, long, value_name = "FILE")]
     output_file: Option<PathBuf>,
-    /// Add the nut's velocity and acceleration columns to the CSV.
+    /// Add the nut's velocity and acceleration columns to the CSV (-o FILE.csv).
     #[arg(long)]
     kinematics: bool,
     /// Add white Gaussian measurement noise at this signal-to-noise ratio, dB, to the
     /// output quantity (CSV column and features).
     #[arg(long, value_name = "DB", allow_negative_numbers = true)]
     noise_snr: Option<f64>,
-    /// Seed of the measurement noise.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    /// Seed of the measurement noise (with --noise-snr) [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
     /// Print the summary as one JSON document.
     #[arg(long)]
     json: bool,
@@ -72,31 +72,74 @@ struct Summary<'a> {
 /// # Errors
 /// Bad flags, an invalid problem, a solver failure, or an unwritable output.
 pub fn run(a: &Args) -> anyhow::Result<()> {
+    use anyhow::bail;
     let problem = a.problem.problem()?;
     let mut spec = a.solver.spec()?;
     let quantity = a.solver.quantity()?;
+    // Everything the flags ask for is checked before the simulation runs.
+    let ext = a.output_file.as_ref().map(|p| {
+        p.extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase()
+    });
+    if let (Some(p), Some(e)) = (&a.output_file, ext.as_deref()) {
+        if !matches!(e, "csv" | "wav" | "mcap") {
+            bail!(
+                "-o '{}': expected a .csv, .wav or .mcap file (the extension picks the format)",
+                p.display()
+            );
+        }
+        if let Some(m) = &a.problem.machine.machine {
+            super::paths::refuse_same(p, m, "-o", "--machine")?;
+        }
+    }
     if a.kinematics {
+        if ext.as_deref() != Some("csv") {
+            bail!("--kinematics: adds columns to a CSV output (-o FILE.csv); WAV and MCAP carry the output quantity only (--output)");
+        }
         spec.acceleration = true;
     }
     if let Some(snr) = a.noise_snr {
         if !snr.is_finite() || !(-40.0..=200.0).contains(&snr) {
-            anyhow::bail!("--noise-snr {snr}: expected a ratio in [-40, 200] dB");
+            bail!("--noise-snr {snr}: expected a ratio in [-40, 200] dB");
         }
     }
-    let traj = simulate(&problem, &spec)?;
+    if let (Some(seed), None) = (a.seed, a.noise_snr) {
+        bail!(
+            "--seed {seed}: seeds the measurement noise, but there is none (give --noise-snr DB)"
+        );
+    }
+    let seed = a.seed.unwrap_or(0);
+    if let feeddiag::solve::Method::Rk4 { step_s, .. } = spec.method {
+        check_rk4_step(&problem, step_s)?;
+    }
+    let traj = simulate(&problem, &spec).map_err(|e| match e {
+        feeddiag::simulate::SimulationError::TooLarge(o) => anyhow::anyhow!(
+            "--duration {} s at --fs {} Hz: {o}",
+            a.solver.duration,
+            a.solver.fs_hz
+        ),
+        other => other.into(),
+    })?;
+    if let feeddiag::solve::Method::Rk4 { step_s, .. } = spec.method {
+        // A fixed step near the stability limit can grow without becoming infinite.
+        let worst = traj.x().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if worst > DIVERGED_M {
+            bail!(
+                "--step {step_s} s: the RK4 solution diverged (|x| reached {worst:.3e} m, \
+                 over {DIVERGED_M} m); take a smaller step"
+            );
+        }
+    }
     let mut out_signal = traj
         .signal(quantity)
         .map(<[f64]>::to_vec)
         .ok_or_else(|| super::Internal("acceleration was not computed".into()))?;
     if let Some(snr) = a.noise_snr {
-        feeddiag::noise::add_noise(&mut out_signal, snr, a.seed);
+        feeddiag::noise::add_noise(&mut out_signal, snr, seed);
     }
-    if let Some(path) = &a.output_file {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
+    if let (Some(path), Some(ext)) = (&a.output_file, ext.as_deref()) {
         if ext == "csv" {
             let noisy = a.noise_snr.is_some();
             write_csv(path, &traj, a.kinematics, quantity, &out_signal, noisy)?;
@@ -132,7 +175,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         simulation: &spec,
         output_quantity: quantity,
         noise_snr_db: a.noise_snr,
-        seed: a.seed,
+        seed,
         samples: traj.x().len(),
         bpfo_hz: bpfo,
         rms_m: x.rms,
@@ -161,6 +204,44 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         s.solver.rhs_evaluations,
         s.solver.breakpoint_restarts
     );
+    Ok(())
+}
+
+/// A nut displacement no model run reaches, m: a fixed step beyond stability grows the
+/// solution by orders of magnitude before it turns infinite.
+const DIVERGED_M: f64 = 1e-3;
+
+/// RK4's stability bound on the imaginary axis, |λh| ≤ 2√2.
+const RK4_STABILITY: f64 = 2.828;
+
+/// Refuse a fixed step above RK4's stability limit for the machine's fastest mode (the
+/// linearised modes of Eq 29 at the nut's start).
+fn check_rk4_step(problem: &feeddiag::model::Problem, step_s: f64) -> anyhow::Result<()> {
+    if !(step_s.is_finite() && step_s > 0.0) {
+        anyhow::bail!("--step {step_s}: expected a finite step > 0 s");
+    }
+    let m = &problem.machine;
+    let d = feeddiag::machine::Derived::new(m)?;
+    let modal = d.modal(m, m.screw.nut_start_m)?;
+    let Some(f_max) = modal
+        .natural_frequencies_hz
+        .iter()
+        .copied()
+        .filter(|f| f.is_finite())
+        .reduce(f64::max)
+    else {
+        return Ok(());
+    };
+    let limit = RK4_STABILITY / (2.0 * std::f64::consts::PI * f_max);
+    if step_s > limit {
+        anyhow::bail!(
+            "--step {step_s} s: above RK4's stability limit of {limit:.3e} s for the fastest \
+             mode of '{}' ({f_max:.1} Hz): the solution would diverge (take --step {:.0e} or \
+             smaller, or --method dopri5)",
+            m.name,
+            (limit / 2.0)
+        );
+    }
     Ok(())
 }
 

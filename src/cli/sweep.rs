@@ -19,35 +19,55 @@ pub struct Args {
     #[command(flatten)]
     problem: ProblemArgs,
     /// First excitation frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 50.0,
+        allow_negative_numbers = true
+    )]
     from: f64,
     /// Last excitation frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 400.0)]
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 400.0,
+        allow_negative_numbers = true
+    )]
     to: f64,
     /// Frequency step, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
     step: f64,
     /// up, down or both (continuation from point to point; both reports hysteresis).
     #[arg(long, default_value = "up")]
     direction: String,
     /// A stated measurement window, s (default: whole periods of BPFO and the excitation,
     /// at least --min-window).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     window: Option<f64>,
-    /// Shortest automatic window, s.
-    #[arg(long, value_name = "S", default_value_t = 0.1)]
-    min_window: f64,
+    /// Shortest automatic window, s [default: 0.1] (not with --window).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    min_window: Option<f64>,
     /// Successive windows agree when RMS and PtP differ by less than this fraction.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     settle_tol: f64,
     /// Windows per frequency before a point is reported as not settled.
     #[arg(long, default_value_t = 8)]
     max_windows: usize,
     /// Sample rate of the simulated windows, Hz.
-    #[arg(long = "fs", value_name = "HZ", default_value_t = 10_000.0)]
+    #[arg(
+        long = "fs",
+        value_name = "HZ",
+        default_value_t = 10_000.0,
+        allow_negative_numbers = true
+    )]
     fs_hz: f64,
     /// Relative tolerance of the adaptive integrator.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, allow_negative_numbers = true)]
     rtol: f64,
     /// Skip the healthy reference curve (no fault-induced typing).
     #[arg(long)]
@@ -158,6 +178,13 @@ fn apply(p: &mut Problem, name: &str, value: &str) -> anyhow::Result<()> {
 /// # Errors
 /// Bad flags, an invalid problem, a solver failure or an unwritable output.
 pub fn run(a: &Args) -> anyhow::Result<()> {
+    if let Some(f) = a.problem.freq_hz {
+        bail!("--freq {f}: a sweep varies the excitation frequency itself (--from, --to, --step)");
+    }
+    if let (Some(w), Some(m)) = (a.window, a.min_window) {
+        bail!("--min-window {m}: applies to the automatic window, but --window {w} states one");
+    }
+    let min_window = a.min_window.unwrap_or(0.1);
     let problem = a.problem.problem()?;
     let dirs = directions(&a.direction)?;
     let spec = SweepSpec {
@@ -172,12 +199,10 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 WindowRule::Fixed { length_s }
             }
             None => {
-                if !(a.min_window.is_finite() && a.min_window > 0.0) {
-                    bail!("--min-window {}: expected a length > 0 s", a.min_window);
+                if !(min_window.is_finite() && min_window > 0.0) {
+                    bail!("--min-window {min_window}: expected a length > 0 s");
                 }
-                WindowRule::WholePeriods {
-                    min_s: a.min_window,
-                }
+                WindowRule::WholePeriods { min_s: min_window }
             }
         },
         rel_tol: a.settle_tol,
@@ -189,6 +214,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         },
     };
     let n_points = spec.frequencies(feeddiag::response::Direction::Up)?.len();
+    check_window(a)?;
     let (param, values): (String, Vec<String>) = match &a.vary {
         None => ("none".into(), vec![String::new()]),
         Some(v) => {
@@ -212,6 +238,20 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     }
     let branches = if dirs == Directions::Both { 2 } else { 1 };
     let healthy = !a.no_healthy && !problem.defects.is_empty();
+    // Every curve (and its healthy twin) runs in parallel, each with one window of
+    // samples in memory.
+    let longest = window_longest_s(a, &problem);
+    let n_window = (longest * a.fs_hz).ceil();
+    let curves_at_once = (problems.len() * if healthy { 2 } else { 1 }) as f64;
+    feeddiag::limits::budget()
+        .check(
+            format!(
+                "--fs {} Hz: the sweep's windows ({n_window} samples each, {curves_at_once} curves at once)",
+                a.fs_hz
+            ),
+            n_window * 8.0 * 4.0 * curves_at_once,
+        )
+        .map_err(anyhow::Error::from)?;
     let total = n_points * branches * problems.len() * if healthy { 2 } else { 1 };
     let bar = super::progress::bar(total as u64, a.quiet, "sweep");
     let tick = || bar.inc(1);
@@ -261,11 +301,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         }
         for r in &c.study.resonances {
             println!(
-                "  {:>9.2} Hz  {:>12.4e} m  {:<13} {:?}  {}",
+                "  {:>9.2} Hz  {:>12.4e} m  {:<13} {:<4}  {}",
                 r.frequency_hz,
                 r.rms_m,
-                format!("{:?}", r.kind).to_lowercase(),
-                r.direction,
+                kind_name(r.kind),
+                direction_name(r.direction),
                 r.explanation
             );
         }
@@ -276,6 +316,69 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 c.study.points.len()
             );
         }
+    }
+    Ok(())
+}
+
+/// A resonance kind as the JSON spells it.
+fn kind_name(k: feeddiag::response::ResonanceKind) -> String {
+    serde_json::to_value(k)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{k:?}").to_lowercase())
+}
+
+fn direction_name(d: feeddiag::response::Direction) -> &'static str {
+    match d {
+        feeddiag::response::Direction::Up => "up",
+        feeddiag::response::Direction::Down => "down",
+    }
+}
+
+/// The longest measurement window the sweep will use, s.
+fn window_longest_s(a: &Args, problem: &Problem) -> f64 {
+    let min_window = a.min_window.unwrap_or(0.1);
+    match a.window {
+        Some(w) => w,
+        None => {
+            let shaft = problem.operating.motor_speed_rad_s / (2.0 * std::f64::consts::PI);
+            let bpfo = problem
+                .machine
+                .bearing_geometry()
+                .fault_frequencies(shaft)
+                .bpfo_hz;
+            if bpfo > 0.0 {
+                (min_window * bpfo).ceil().max(1.0) / bpfo
+            } else {
+                min_window
+            }
+        }
+    }
+}
+
+/// Shortest window that measures a point: one period of the lowest excitation and
+/// [`MIN_WINDOW_SAMPLES`] samples.
+const MIN_WINDOW_SAMPLES: f64 = 32.0;
+
+/// Refuse a window too short to measure a point (an RMS over less than one period of the
+/// excitation, or over a handful of samples, says nothing about the response).
+fn check_window(a: &Args) -> anyhow::Result<()> {
+    let (flag, w) = match a.window {
+        Some(w) => ("--window", w),
+        None => ("--min-window", a.min_window.unwrap_or(0.1)),
+    };
+    let period = 1.0 / a.from;
+    let need = period.max(MIN_WINDOW_SAMPLES / a.fs_hz);
+    if w < need * (1.0 - 1e-9) {
+        bail!(
+            "{flag} {w} s: too short to measure a point: it holds {:.3} periods of the lowest \
+             excitation ({} Hz) and {:.0} samples at --fs {} Hz; expected at least one period \
+             and {MIN_WINDOW_SAMPLES} samples ({need:.3e} s)",
+            w / period,
+            a.from,
+            (w * a.fs_hz).floor(),
+            a.fs_hz
+        );
     }
     Ok(())
 }

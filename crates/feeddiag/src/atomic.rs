@@ -1,10 +1,65 @@
 //! Atomic output: write to a temporary file beside the target, then rename into place.
 //!
-//! A failed or interrupted run never leaves a half-written output behind.
+//! A failed or interrupted run never leaves a half-written output behind: a failure
+//! removes the temporary file, and every temporary file being written is registered so
+//! that a program's signal handler can remove them all ([`remove_temporaries`]) before
+//! it exits on SIGINT or SIGTERM (the binary does).
 
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+
+/// Temporary files being written (created, not yet renamed or removed).
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// Set by [`remove_temporaries`]: no new temporary file is created after it.
+static TERMINATING: AtomicBool = AtomicBool::new(false);
+
+fn live() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    LIVE.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Remove every temporary file of a [`write_atomic`] in progress, and refuse new ones:
+/// for a signal handler about to end the process. Returns how many were removed.
+pub fn remove_temporaries() -> usize {
+    TERMINATING.store(true, Ordering::SeqCst);
+    let mut files = live();
+    let n = files.iter().filter(|p| fs::remove_file(p).is_ok()).count();
+    files.clear();
+    n
+}
+
+/// Create `tmp` and register it, unless the process is terminating.
+fn create_registered(tmp: &Path) -> io::Result<File> {
+    let mut files = live();
+    if TERMINATING.load(Ordering::SeqCst) {
+        return Err(io::Error::new(
+            io::ErrorKind::Interrupted,
+            "interrupted: not starting a new output file",
+        ));
+    }
+    let f = File::create(tmp)?;
+    files.push(tmp.to_path_buf());
+    Ok(f)
+}
+
+/// Rename the registered `tmp` to `path` (or remove it when `keep` is false) and forget it.
+fn finish_registered(tmp: &Path, path: &Path, keep: bool) -> io::Result<()> {
+    let mut files = live();
+    files.retain(|p| p != tmp);
+    if keep && !TERMINATING.load(Ordering::SeqCst) {
+        fs::rename(tmp, path)
+    } else {
+        let _ = fs::remove_file(tmp);
+        if keep {
+            Err(io::Error::new(io::ErrorKind::Interrupted, "interrupted"))
+        } else {
+            Ok(())
+        }
+    }
+}
 
 /// Failure to write an output file.
 #[derive(Debug, thiserror::Error)]
@@ -31,18 +86,20 @@ where
         path: path.to_path_buf(),
         source,
     };
+    let file = create_registered(&tmp).map_err(wrap)?;
     let result = (|| {
-        let file = File::create(&tmp)?;
         let mut w = BufWriter::new(file);
         fill(&mut w)?;
         let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        fs::rename(&tmp, path)
+        file.sync_all()
     })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+    match result {
+        Ok(()) => finish_registered(&tmp, path, true).map_err(wrap),
+        Err(e) => {
+            let _ = finish_registered(&tmp, path, false);
+            Err(wrap(e))
+        }
     }
-    result.map_err(wrap)
 }
 
 /// The temporary name used for `path`: `.<name>.tmp-<pid>` in the same directory.

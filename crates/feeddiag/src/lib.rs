@@ -20,6 +20,7 @@ pub mod diagnose;
 pub mod features;
 pub mod io;
 pub mod library;
+pub mod limits;
 pub mod machine;
 pub mod model;
 pub mod noise;

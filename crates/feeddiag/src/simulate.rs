@@ -24,6 +24,15 @@ pub enum Quantity {
 }
 
 impl Quantity {
+    /// The name as the command line and the files spell it (`displacement`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Quantity::Displacement => "displacement",
+            Quantity::Velocity => "velocity",
+            Quantity::Acceleration => "acceleration",
+        }
+    }
+
     /// Units of the quantity.
     pub fn units(self) -> Units {
         match self {
@@ -47,6 +56,11 @@ impl std::str::FromStr for Quantity {
         }
     }
 }
+
+/// Memory a simulation takes per output sample, bytes: the six state components and the
+/// acceleration (56 B), and the copies a caller makes of the output signal and its
+/// record (the `simulate` command: one each).
+pub const BYTES_PER_SAMPLE: f64 = 96.0;
 
 /// Position scale for the absolute tolerance, m: the preload deflections are µm.
 pub const POSITION_SCALE_M: f64 = 1e-6;
@@ -134,6 +148,9 @@ pub enum SimulationError {
     /// The solver failed.
     #[error("solver: {0}")]
     Solve(#[from] SolveError),
+    /// More samples than this machine's memory budget holds ([`crate::limits`]).
+    #[error(transparent)]
+    TooLarge(#[from] crate::limits::OverBudget),
     /// A window or rate out of range.
     #[error("{field} = {value}: expected {expected}")]
     OutOfRange {
@@ -246,6 +263,13 @@ pub fn simulate_system(
             expected: "at least one sample period",
         });
     }
+    crate::limits::budget().check(
+        format!(
+            "the simulation's {count} samples ({} s at {} Hz)",
+            spec.duration_s, spec.sample_rate_hz
+        ),
+        count as f64 * BYTES_PER_SAMPLE,
+    )?;
     let sampling = Sampling {
         start_s: spec.settle_s,
         rate_hz: spec.sample_rate_hz,

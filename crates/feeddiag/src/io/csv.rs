@@ -27,9 +27,22 @@ use crate::record::{Excitation, Record, RecordMeta, Units};
 pub const MAX_LINE_BYTES: usize = 1 << 20;
 /// Most warnings kept about irregular time steps (later ones are counted).
 const MAX_STEP_WARNINGS: usize = 20;
+/// Rows read ahead to take the sample rate from the time column's span (the whole file
+/// when it is shorter): 65 536 rows, 1.5 MiB.
+pub const RATE_LOOKAHEAD_ROWS: usize = 1 << 16;
 
 /// Names recognised as the time column (compared case-insensitively).
 pub const TIME_COLUMNS: [&str; 4] = ["t", "time", "time_s", "t_s"];
+
+/// The resolution of a number as written: `0.00125` → 1e-5, `1.5e-3` → 1e-4, `12` → 1.
+fn quantum(cell: &str) -> f64 {
+    let (mantissa, exp) = match cell.find(['e', 'E']) {
+        Some(i) => (&cell[..i], cell[i + 1..].parse::<i32>().unwrap_or(0)),
+        None => (cell, 0),
+    };
+    let decimals = mantissa.split_once('.').map_or(0, |(_, d)| d.len() as i32);
+    10f64.powi(exp - decimals)
+}
 
 /// Split `name [unit]` into its name and unit.
 fn split_unit(cell: &str) -> (&str, Option<&str>) {
@@ -58,6 +71,10 @@ pub struct CsvSource<R> {
     last_t: Option<f64>,
     first_t: Option<f64>,
     rate_from_time: bool,
+    /// The time column's own step, s (the reference of the gap check).
+    time_step: Option<f64>,
+    /// Coarsest resolution of the time column's numbers as written, s.
+    time_quantum: f64,
     step_warnings: usize,
     warnings: Vec<String>,
     done: bool,
@@ -85,6 +102,8 @@ impl<R: BufRead> CsvSource<R> {
             last_t: None,
             first_t: None,
             rate_from_time: false,
+            time_step: None,
+            time_quantum: 0.0,
             step_warnings: 0,
             warnings: Vec::new(),
             done: false,
@@ -135,10 +154,8 @@ impl<R: BufRead> CsvSource<R> {
         let Some(column) = column else {
             return Err(ReadError::NoChannel {
                 path: PathBuf::from(source_name),
-                wanted: opts
-                    .channel
-                    .clone()
-                    .unwrap_or_else(|| "a sample column".into()),
+                wanted: opts.channel.clone(),
+                looked_for: "sample column besides the time column",
                 available: names.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
             });
         };
@@ -150,14 +167,52 @@ impl<R: BufRead> CsvSource<R> {
         if let Some(unit) = names[column].1 {
             src.meta.units = Units::from_symbol(unit);
         }
-        let rate = match (opts.sample_rate_hz, file_rate) {
-            (Some(fs), _) => Some(fs),
-            (None, Some(r)) => Some(r),
-            (None, None) => None,
+        // The time column's own rate, from the span of the rows read ahead.
+        let time_rate = if src.time_column.is_some() {
+            while src.pending.len() < RATE_LOOKAHEAD_ROWS {
+                match src.parse_row()? {
+                    Some(row) => src.pending.push_back(row),
+                    None => break,
+                }
+            }
+            src.time_column_rate()
+        } else {
+            None
         };
-        match rate {
-            Some(r) => src.meta.sample_rate_hz = r,
-            None => {
+        let rows = src.pending.len();
+        let rate = match (opts.sample_rate_hz, file_rate, time_rate) {
+            (Some(fs), file, time) => {
+                let (stated, from) = match (file, time) {
+                    (Some(r), _) => (Some(r), "its '# sample_rate_hz' line"),
+                    (None, Some(r)) => (Some(r), "its time column"),
+                    (None, None) => (None, ""),
+                };
+                if let Some(r) = stated.filter(|r| (r - fs).abs() > 1e-9 * fs) {
+                    src.warnings.push(format!(
+                        "'{source_name}': --fs {fs} Hz overrides the rate of {r} Hz of {from}"
+                    ));
+                }
+                fs
+            }
+            (None, Some(r), time) => {
+                if let Some(t) = time {
+                    let tol = src.rate_tolerance();
+                    if (t / r - 1.0).abs() > tol {
+                        src.warnings.push(format!(
+                            "'{source_name}': '# sample_rate_hz={r}' and the time column \
+                             ({t} Hz over its first {rows} rows) disagree by {:.3} %; the \
+                             '# sample_rate_hz' line is used",
+                            100.0 * (t / r - 1.0)
+                        ));
+                    }
+                }
+                r
+            }
+            (None, None, Some(t)) => {
+                src.rate_from_time = true;
+                t
+            }
+            (None, None, None) => {
                 if src.time_column.is_none() {
                     return Err(ReadError::NoSampleRate {
                         path: PathBuf::from(source_name),
@@ -165,27 +220,16 @@ impl<R: BufRead> CsvSource<R> {
                             .into(),
                     });
                 }
-                for _ in 0..2 {
-                    if let Some(row) = src.parse_row()? {
-                        src.pending.push_back(row);
-                    }
-                }
-                let t: Vec<f64> = src.pending.iter().filter_map(|(_, t)| *t).collect();
-                match t.as_slice() {
-                    [a, b] if b > a => {
-                        src.meta.sample_rate_hz = 1.0 / (b - a);
-                        src.rate_from_time = true;
-                    }
-                    _ => {
-                        return Err(src.malformed(
-                            "time column",
-                            "two increasing times to give the sample rate",
-                            &format!("{t:?}"),
-                        ))
-                    }
-                }
+                let t: Vec<f64> = src.pending.iter().take(2).filter_map(|(_, t)| *t).collect();
+                return Err(src.malformed(
+                    "time column",
+                    "two increasing times to give the sample rate",
+                    &format!("{t:?}"),
+                ));
             }
-        }
+        };
+        src.meta.sample_rate_hz = rate;
+        src.time_step = time_rate.map(|r| 1.0 / r).or(Some(1.0 / rate));
         if let Some((_, Some(t0))) = src.pending.front() {
             src.meta.start_time_s = *t0;
         }
@@ -217,6 +261,40 @@ impl<R: BufRead> CsvSource<R> {
                 }
             }
         }
+    }
+
+    /// The rate the time column of the rows read ahead gives: `(k − 1)/(t_k − t_1)` over
+    /// its whole span (so to the full precision of its numbers, not one step's), unless
+    /// that disagrees by more than 1 % with the median step (a gap or a restart among
+    /// them), then `1/median step`. `None` without two increasing times.
+    fn time_column_rate(&self) -> Option<f64> {
+        let t: Vec<f64> = self.pending.iter().filter_map(|(_, t)| *t).collect();
+        let (first, last) = (*t.first()?, *t.last()?);
+        if t.len() < 2 || !(last > first) {
+            return None;
+        }
+        let span_rate = (t.len() - 1) as f64 / (last - first);
+        let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let mid = steps.len() / 2;
+        let median = *steps.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+        if median > 0.0 && (span_rate * median - 1.0).abs() > 0.01 {
+            Some(1.0 / median)
+        } else if span_rate.is_finite() {
+            Some(span_rate)
+        } else {
+            None
+        }
+    }
+
+    /// Relative disagreement between two rates that the time column's precision allows
+    /// over the rows read ahead: four quanta of its numbers over the span, at least 1e-6.
+    fn rate_tolerance(&self) -> f64 {
+        let t: Vec<f64> = self.pending.iter().filter_map(|(_, t)| *t).collect();
+        let span = match (t.first(), t.last()) {
+            (Some(a), Some(b)) if b > a => b - a,
+            _ => return 1e-6,
+        };
+        (4.0 * self.time_quantum / span).max(1e-6)
     }
 
     fn malformed(&self, item: &str, expected: &str, got: &str) -> ReadError {
@@ -300,7 +378,13 @@ impl<R: BufRead> CsvSource<R> {
             };
             let x = get(self.column, &self.column_name)?;
             let t = match self.time_column {
-                Some(i) => Some(get(i, "time")?),
+                Some(i) => {
+                    let t = get(i, "time")?;
+                    if let Some(cell) = cells.get(i) {
+                        self.time_quantum = self.time_quantum.max(quantum(cell.trim()));
+                    }
+                    Some(t)
+                }
                 None => None,
             };
             return Ok(Some((x, t)));
@@ -309,9 +393,11 @@ impl<R: BufRead> CsvSource<R> {
 
     fn check_step(&mut self, t: f64) {
         if let Some(prev) = self.last_t {
-            let dt = 1.0 / self.meta.sample_rate_hz;
+            // Against the time column's own step: a header rate that disagrees with it
+            // is one message (at the start), not one per row.
+            let dt = self.time_step.unwrap_or(1.0 / self.meta.sample_rate_hz);
             let step = t - prev;
-            if (step - dt).abs() > 0.01 * dt {
+            if (step - dt).abs() > (0.01 * dt).max(2.0 * self.time_quantum) {
                 if self.step_warnings < MAX_STEP_WARNINGS {
                     self.warnings.push(format!(
                         "line {}: time step {step} s, expected {dt} s (gap, overlap or jitter; \
@@ -376,7 +462,8 @@ impl<R: BufRead> SampleSource for CsvSource<R> {
 }
 
 /// Read a CSV file whole into a record (not yet validated). A rate from the time column
-/// is refined from the whole span: `(n - 1) / (t_last - t_first)`.
+/// is that of [`CsvSource`] (the span of its first [`RATE_LOOKAHEAD_ROWS`] rows), so that
+/// a file read whole and streamed have the same rate.
 ///
 /// # Errors
 /// As [`CsvSource::new`] and [`SampleSource::read_chunk`].
@@ -391,11 +478,10 @@ pub fn read_csv_file(path: &Path, opts: &ReadOptions) -> Result<Record, ReadErro
     while src.read_chunk(&mut samples, 1 << 16)? > 0 {}
     let mut meta = src.meta().clone();
     if src.rate_from_time() {
-        if let Some((t0, t1, n)) = src.time_span().filter(|(a, b, n)| *n > 1 && b > a) {
-            meta.sample_rate_hz = (n - 1) as f64 / (t1 - t0);
-        }
-        meta.warnings
-            .push("sample rate taken from the time column".to_string());
+        meta.warnings.push(format!(
+            "sample rate {} Hz taken from the time column",
+            meta.sample_rate_hz
+        ));
     }
     meta.warnings.extend(src.warnings().iter().cloned());
     Ok(Record::new(samples, meta))

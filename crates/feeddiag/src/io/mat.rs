@@ -23,7 +23,8 @@ pub const MAX_DEPTH: usize = 16;
 /// Default cap on the decompressed size of one `miCOMPRESSED` element: 1 GiB.
 pub const DEFAULT_MAX_DECOMPRESSED_BYTES: usize = 1 << 30;
 
-const HEADER_LEN: usize = 128;
+/// Length of the MAT v5 header, bytes.
+pub const HEADER_LEN: usize = 128;
 
 // Data types (MAT-file format, table 1-1).
 const MI_INT8: u32 = 1;
@@ -47,19 +48,52 @@ const MX_CELL: u8 = 1;
 const MX_STRUCT: u8 = 2;
 const MX_CHAR: u8 = 4;
 
+/// Default cap on the `f64` values of all the numeric variables of a file: 1 GiB.
+pub const DEFAULT_MAX_VALUE_BYTES: usize = 1 << 30;
+
 /// Parser limits. `Default` gives the documented defaults.
 #[derive(Debug, Clone)]
 pub struct MatOptions {
     /// Largest decompressed size of one compressed variable, bytes. Default
     /// [`DEFAULT_MAX_DECOMPRESSED_BYTES`] (1 GiB).
     pub max_decompressed_bytes: usize,
+    /// Largest total of the numeric variables' values as `f64` (8 bytes each, whatever
+    /// their stored type), bytes, over the whole file. Default
+    /// [`DEFAULT_MAX_VALUE_BYTES`] (1 GiB).
+    pub max_value_bytes: usize,
 }
 
 impl Default for MatOptions {
     fn default() -> Self {
         MatOptions {
             max_decompressed_bytes: DEFAULT_MAX_DECOMPRESSED_BYTES,
+            max_value_bytes: DEFAULT_MAX_VALUE_BYTES,
         }
+    }
+}
+
+/// The limits and what has been spent of them while parsing one file.
+struct Ctx<'a> {
+    opts: &'a MatOptions,
+    values: std::cell::Cell<usize>,
+}
+
+impl Ctx<'_> {
+    /// Spend `n` values (as `f64`) for `item`.
+    fn spend(&self, n: usize, item: &str) -> Result<(), MatError> {
+        let total = self.values.get().saturating_add(n.saturating_mul(8));
+        if total > self.opts.max_value_bytes {
+            return Err(err(
+                item,
+                format!(
+                    "numeric variables of at most {} bytes as f64 in all",
+                    self.opts.max_value_bytes
+                ),
+                format!("{total} bytes with this one"),
+            ));
+        }
+        self.values.set(total);
+        Ok(())
     }
 }
 
@@ -265,11 +299,12 @@ fn read_element<'a>(c: &mut Cur<'a>, item: &str) -> Result<Element<'a>, MatError
     Ok(Element { typ, data })
 }
 
-/// Parse a MAT v5 file held in memory.
+/// Check the 128-byte MAT v5 header at the start of `bytes` (at least
+/// [`HEADER_LEN`] of them); `true` for a big-endian file.
 ///
 /// # Errors
-/// [`MatError`] naming the header or variable that is malformed.
-pub fn parse(bytes: &[u8], opts: &MatOptions) -> Result<MatFile, MatError> {
+/// [`MatError`] naming the header part that is wrong.
+pub fn check_header(bytes: &[u8]) -> Result<bool, MatError> {
     if bytes.len() < HEADER_LEN {
         return Err(err(
             "header",
@@ -284,17 +319,23 @@ pub fn parse(bytes: &[u8], opts: &MatOptions) -> Result<MatFile, MatError> {
             "zero bytes in the first 4 bytes",
         ));
     }
-    let big_endian = match &bytes[126..128] {
-        b"IM" => false,
-        b"MI" => true,
-        other => {
-            return Err(err(
-                "header",
-                "endian indicator 'IM' or 'MI' at byte 126",
-                format!("{other:?}"),
-            ))
-        }
-    };
+    match &bytes[126..128] {
+        b"IM" => Ok(false),
+        b"MI" => Ok(true),
+        other => Err(err(
+            "header",
+            "endian indicator 'IM' or 'MI' at byte 126",
+            format!("{other:?}"),
+        )),
+    }
+}
+
+/// Parse a MAT v5 file held in memory.
+///
+/// # Errors
+/// [`MatError`] naming the header or variable that is malformed.
+pub fn parse(bytes: &[u8], opts: &MatOptions) -> Result<MatFile, MatError> {
+    let big_endian = check_header(bytes)?;
     let header_text = String::from_utf8_lossy(&bytes[..116])
         .trim_end_matches(['\0', ' '])
         .to_string();
@@ -303,13 +344,17 @@ pub fn parse(bytes: &[u8], opts: &MatOptions) -> Result<MatFile, MatError> {
         pos: HEADER_LEN,
         big_endian,
     };
+    let ctx = Ctx {
+        opts,
+        values: std::cell::Cell::new(0),
+    };
     let mut variables = Vec::new();
     while c.remaining() > 0 {
         let item = format!("variable #{}", variables.len() + 1);
         let el = read_element(&mut c, &item)?;
         match el.typ {
             MI_MATRIX => {
-                let (name, value) = parse_matrix(el.data, big_endian, &item, 0, opts)?;
+                let (name, value) = parse_matrix(el.data, big_endian, &item, 0, &ctx)?;
                 variables.push(MatVariable { name, value });
             }
             MI_COMPRESSED => {
@@ -321,7 +366,7 @@ pub fn parse(bytes: &[u8], opts: &MatOptions) -> Result<MatFile, MatError> {
                 };
                 let iel = read_element(&mut ic, &item)?;
                 if iel.typ == MI_MATRIX {
-                    let (name, value) = parse_matrix(iel.data, big_endian, &item, 0, opts)?;
+                    let (name, value) = parse_matrix(iel.data, big_endian, &item, 0, &ctx)?;
                     variables.push(MatVariable { name, value });
                 }
             }
@@ -418,7 +463,7 @@ fn parse_matrix(
     big_endian: bool,
     item: &str,
     depth: usize,
-    opts: &MatOptions,
+    ctx: &Ctx<'_>,
 ) -> Result<(String, MatValue), MatError> {
     if depth > MAX_DEPTH {
         return Err(err(
@@ -509,6 +554,7 @@ fn parse_matrix(
     let value = match class {
         6..=15 => {
             let re = read_element(&mut c, item)?;
+            ctx.spend(re.data.len() / type_size(re.typ).unwrap_or(1), item)?;
             let values = to_f64(re.typ, re.data, big_endian, item)?;
             if values.len() != count {
                 return Err(err(
@@ -568,7 +614,7 @@ fn parse_matrix(
             let mut values = Vec::new();
             for i in 0..n {
                 let field_item = format!("{item}.{}", fields[i % fields.len()]);
-                values.push(parse_child(&mut c, &field_item, depth, opts)?);
+                values.push(parse_child(&mut c, &field_item, depth, ctx)?);
             }
             MatValue::Struct {
                 dims,
@@ -580,7 +626,7 @@ fn parse_matrix(
             let mut values = Vec::new();
             for i in 0..count {
                 let cell_item = format!("{item}{{{}}}", i + 1);
-                values.push(parse_child(&mut c, &cell_item, depth, opts)?);
+                values.push(parse_child(&mut c, &cell_item, depth, ctx)?);
             }
             MatValue::Cell { dims, values }
         }
@@ -594,13 +640,24 @@ fn parse_child(
     c: &mut Cur<'_>,
     item: &str,
     depth: usize,
-    opts: &MatOptions,
+    ctx: &Ctx<'_>,
 ) -> Result<MatValue, MatError> {
     let el = read_element(c, item)?;
     if el.typ != MI_MATRIX {
         return Err(err(item, "an miMATRIX element", format!("type {}", el.typ)));
     }
-    parse_matrix(el.data, c.big_endian, item, depth + 1, opts).map(|(_, v)| v)
+    parse_matrix(el.data, c.big_endian, item, depth + 1, ctx).map(|(_, v)| v)
+}
+
+/// Bytes per value of a numeric data type.
+fn type_size(typ: u32) -> Option<usize> {
+    match typ {
+        MI_INT8 | MI_UINT8 => Some(1),
+        MI_INT16 | MI_UINT16 => Some(2),
+        MI_INT32 | MI_UINT32 | MI_SINGLE => Some(4),
+        MI_DOUBLE | MI_INT64 | MI_UINT64 => Some(8),
+        _ => None,
+    }
 }
 
 /// Convert a numeric data element to `f64`s.
@@ -614,18 +671,12 @@ fn to_f64(typ: u32, data: &[u8], be: bool, item: &str) -> Result<Vec<f64>, MatEr
             })
             .collect()
     }
-    let size = match typ {
-        MI_INT8 | MI_UINT8 => 1,
-        MI_INT16 | MI_UINT16 => 2,
-        MI_INT32 | MI_UINT32 | MI_SINGLE => 4,
-        MI_DOUBLE | MI_INT64 | MI_UINT64 => 8,
-        other => {
-            return Err(err(
-                item,
-                "numeric data (miINT8..miUINT64, miSINGLE, miDOUBLE)",
-                format!("data type {other}"),
-            ))
-        }
+    let Some(size) = type_size(typ) else {
+        return Err(err(
+            item,
+            "numeric data (miINT8..miUINT64, miSINGLE, miDOUBLE)",
+            format!("data type {typ}"),
+        ));
     };
     if !data.len().is_multiple_of(size) {
         return Err(err(
@@ -771,6 +822,7 @@ mod tests {
         // The decompression cap holds.
         let tight = MatOptions {
             max_decompressed_bytes: 16,
+            ..MatOptions::default()
         };
         let e = parse(&file, &tight).unwrap_err();
         assert!(e.expected.contains("at most 16 bytes"), "{e}");

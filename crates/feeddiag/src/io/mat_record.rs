@@ -21,8 +21,8 @@
 
 use std::path::Path;
 
-use super::mat::{self, MatFile, MatOptions, MatValue};
-use super::{read_bounded, ReadError, ReadOptions, MAX_IN_MEMORY_FILE_BYTES};
+use super::mat::{self, MatFile, MatOptions, MatValue, DEFAULT_MAX_DECOMPRESSED_BYTES};
+use super::{max_in_memory_file_bytes, read_bounded_after, ReadError, ReadOptions};
 use crate::record::{Record, RecordMeta, Units};
 
 /// CWRU's drive-end fault data rate, Hz.
@@ -36,14 +36,25 @@ pub const CWRU_BASELINE_RATE_HZ: f64 = 48_000.0;
 /// [`ReadError::Malformed`] for a malformed file, [`ReadError::NoChannel`] and
 /// [`ReadError::NoSampleRate`] when the file does not hold what was asked.
 pub fn read_mat(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError> {
-    let bytes = read_bounded(path, MAX_IN_MEMORY_FILE_BYTES)?;
-    let file = mat::parse(&bytes, &MatOptions::default()).map_err(|e| ReadError::Malformed {
+    let malformed = |e: mat::MatError| ReadError::Malformed {
         path: path.to_path_buf(),
         format: "MAT v5",
         item: e.item,
         expected: e.expected,
         got: e.got,
+    };
+    let limit = max_in_memory_file_bytes();
+    let bytes = read_bounded_after(path, limit, "MAT file", mat::HEADER_LEN, |head| {
+        mat::check_header(head).map(|_| ()).map_err(malformed)
     })?;
+    // The variables' values as f64 may take up to 8 times their bytes (int8 data): the
+    // whole file's worth is bounded by the memory budget.
+    let mat_opts = MatOptions {
+        max_decompressed_bytes: DEFAULT_MAX_DECOMPRESSED_BYTES
+            .min(usize::try_from(limit).unwrap_or(usize::MAX)),
+        max_value_bytes: usize::try_from(crate::limits::budget().bytes / 2).unwrap_or(usize::MAX),
+    };
+    let file = mat::parse(&bytes, &mat_opts).map_err(malformed)?;
     record_from_mat(path, &file, opts)
 }
 
@@ -84,19 +95,119 @@ fn malformed(path: &Path, item: &str, expected: &str, got: String) -> ReadError 
     }
 }
 
-/// Numeric samples of a variable, or an error saying what it is instead.
-fn samples_of<'a>(path: &Path, item: &str, v: &'a MatValue) -> Result<&'a [f64], ReadError> {
-    v.numeric()
-        .ok_or_else(|| malformed(path, item, "a numeric vector of samples", v.describe()))
+/// Whether `dims` describe a vector (at most one dimension above 1).
+fn is_vector(dims: &[usize]) -> bool {
+    dims.iter().filter(|&&d| d > 1).count() <= 1
 }
 
-/// A numeric scalar (or the first element of a numeric array; or a number written as text,
-/// as MFPT's `load` is).
+fn dims_text(dims: &[usize]) -> String {
+    dims.iter()
+        .map(|d| d.to_string())
+        .collect::<Vec<_>>()
+        .join("x")
+}
+
+/// Numeric samples of a variable: a real vector, or else an error saying what it is
+/// (a complex array would lose its imaginary part, a matrix would have its columns
+/// joined end to end).
+fn samples_of<'a>(path: &Path, item: &str, v: &'a MatValue) -> Result<&'a [f64], ReadError> {
+    match v {
+        MatValue::Numeric {
+            complex: true,
+            dims,
+            ..
+        } => Err(malformed(
+            path,
+            item,
+            "real samples",
+            format!(
+                "a complex {} array (its imaginary part would be dropped)",
+                dims_text(dims)
+            ),
+        )),
+        MatValue::Numeric { dims, data, .. } if is_vector(dims) => Ok(data),
+        MatValue::Numeric { dims, .. } => Err(malformed(
+            path,
+            item,
+            "a vector of samples (one row or one column)",
+            format!(
+                "a {} matrix (its columns are channels: --channel NAME:K reads column K of a \
+                 variable that is not a CWRU or MFPT channel)",
+                dims_text(dims)
+            ),
+        )),
+        other => Err(malformed(
+            path,
+            item,
+            "a numeric vector of samples",
+            other.describe(),
+        )),
+    }
+}
+
+/// A numeric scalar, or a number written as text (as MFPT's `load` is). A numeric array
+/// of several values is not a scalar: `None`.
 fn scalar_of(v: &MatValue) -> Option<f64> {
     match v {
-        MatValue::Numeric { data, .. } => data.first().copied(),
+        MatValue::Numeric {
+            data,
+            complex: false,
+            ..
+        } if data.len() == 1 => data.first().copied(),
         MatValue::Char { text, .. } => text.trim().parse().ok(),
         _ => None,
+    }
+}
+
+/// Most relative spread (max − min over the mean) of a speed vector taken as one speed:
+/// the diagnosis's slip tolerance.
+const SPEED_SPREAD: f64 = 0.02;
+
+/// A shaft speed from a variable that may hold one value or a series of them (a
+/// tachometer log): one value as it is; a series whose values agree within
+/// [`SPEED_SPREAD`] as their mean, with a warning; a wider series as no speed, with a
+/// warning saying why. `unit` is `rpm` or `Hz`, `name` the variable.
+fn speed_of(v: &MatValue, name: &str, unit: &str, warnings: &mut Vec<String>) -> Option<f64> {
+    if let Some(x) = scalar_of(v) {
+        return Some(x);
+    }
+    let MatValue::Numeric {
+        data,
+        complex: false,
+        ..
+    } = v
+    else {
+        warnings.push(format!(
+            "{name} is {}, not a number: shaft speed unknown",
+            v.describe()
+        ));
+        return None;
+    };
+    let finite: Vec<f64> = data.iter().copied().filter(|x| x.is_finite()).collect();
+    if finite.is_empty() {
+        warnings.push(format!("{name} holds no finite value: shaft speed unknown"));
+        return None;
+    }
+    let (lo, hi) = finite
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let mean = finite.iter().sum::<f64>() / finite.len() as f64;
+    if mean > 0.0 && (hi - lo) <= SPEED_SPREAD * mean {
+        warnings.push(format!(
+            "{name} holds {} values from {lo} to {hi} {unit}: their mean {mean} {unit} is used",
+            finite.len()
+        ));
+        Some(mean)
+    } else {
+        warnings.push(format!(
+            "{name} holds {} values from {lo} to {hi} {unit}, more than {:.0} % apart: the speed \
+             is not constant, so no single shaft speed is taken (pass --rpm to state one)",
+            finite.len(),
+            SPEED_SPREAD * 100.0
+        ));
+        None
     }
 }
 
@@ -105,7 +216,8 @@ fn mfpt(path: &Path, name: &str, v: &MatValue, opts: &ReadOptions) -> Result<Rec
         if ch != "gs" {
             return Err(ReadError::NoChannel {
                 path: path.to_path_buf(),
-                wanted: ch.clone(),
+                wanted: Some(ch.clone()),
+                looked_for: "channel",
                 available: "gs".into(),
             });
         }
@@ -116,7 +228,15 @@ fn mfpt(path: &Path, name: &str, v: &MatValue, opts: &ReadOptions) -> Result<Rec
         .ok_or_else(|| malformed(path, &gs_item, "a field gs", "no such field".into()))?;
     let samples = samples_of(path, &gs_item, gs)?.to_vec();
     let mut warnings = Vec::new();
-    let rate = match (opts.sample_rate_hz, v.field("sr").and_then(scalar_of)) {
+    let sr_item = format!("variable '{name}.sr'");
+    let file_rate = match v.field("sr") {
+        None => None,
+        Some(sr) => Some(
+            scalar_of(sr)
+                .ok_or_else(|| malformed(path, &sr_item, "one sample rate, Hz", sr.describe()))?,
+        ),
+    };
+    let rate = match (opts.sample_rate_hz, file_rate) {
         (Some(fs), file_rate) => {
             if let Some(r) = file_rate.filter(|r| *r != fs) {
                 warnings.push(format!(
@@ -135,10 +255,13 @@ fn mfpt(path: &Path, name: &str, v: &MatValue, opts: &ReadOptions) -> Result<Rec
     };
     let mut meta = RecordMeta::new(rate, "gs");
     meta.units = Units::StandardGravity;
-    meta.shaft_speed_hz = v.field("rate").and_then(scalar_of);
-    if meta.shaft_speed_hz.is_none() {
-        warnings.push(format!("no {name}.rate: shaft speed unknown"));
-    }
+    meta.shaft_speed_hz = match v.field("rate") {
+        Some(r) => speed_of(r, &format!("{name}.rate"), "Hz", &mut warnings),
+        None => {
+            warnings.push(format!("no {name}.rate: shaft speed unknown"));
+            None
+        }
+    };
     if let Some(load) = v.field("load").and_then(scalar_of) {
         meta.attributes.insert("load_lbf".into(), load.to_string());
     }
@@ -200,7 +323,8 @@ fn cwru_record(
                 available.dedup();
                 return Err(ReadError::NoChannel {
                     path: path.to_path_buf(),
-                    wanted: wanted.to_string(),
+                    wanted: Some(wanted.to_string()),
+                    looked_for: "channel",
                     available: available.join(", "),
                 });
             }
@@ -229,23 +353,26 @@ fn cwru_record(
         .ok_or_else(|| malformed(path, &item, "the variable", "nothing".into()))?;
     let samples = samples_of(path, &item, value)?.to_vec();
 
-    let rpm_vars: Vec<(u32, f64)> = file
+    let rpm_vars: Vec<(u32, &str, &MatValue)> = file
         .variables
         .iter()
-        .filter_map(|v| Some((parse_cwru_rpm(&v.name)?, scalar_of(&v.value)?)))
+        .filter_map(|v| Some((parse_cwru_rpm(&v.name)?, v.name.as_str(), &v.value)))
         .collect();
-    let rpm = rpm_vars
+    let rpm_var = rpm_vars
         .iter()
-        .find(|(n, _)| *n == num)
+        .find(|(n, _, _)| *n == num)
         .or(if rpm_vars.len() == 1 {
             rpm_vars.first()
         } else {
             None
-        })
-        .map(|(_, r)| *r);
-    if rpm.is_none() {
-        warnings.push("no XNNNRPM variable: shaft speed unknown (pass --rpm)".into());
-    }
+        });
+    let rpm = match rpm_var {
+        Some((_, name, v)) => speed_of(v, name, "rpm", &mut warnings),
+        None => {
+            warnings.push("no XNNNRPM variable: shaft speed unknown (pass --rpm)".into());
+            None
+        }
+    };
     let rate = match opts.sample_rate_hz {
         Some(fs) => fs,
         None => {
@@ -282,35 +409,121 @@ fn cwru_record(
     Ok(Record::new(samples, meta))
 }
 
+/// `NAME:K` → (`NAME`, column K ≥ 1), if the part after the last colon is a number.
+fn split_column(ch: &str) -> Option<(&str, usize)> {
+    let (name, k) = ch.rsplit_once(':')?;
+    let k: usize = k.trim().parse().ok()?;
+    Some((name, k))
+}
+
 fn generic(path: &Path, file: &MatFile, opts: &ReadOptions) -> Result<Record, ReadError> {
-    let numeric: Vec<(&str, &[f64])> = file
+    let numeric: Vec<(&str, &MatValue)> = file
         .variables
         .iter()
-        .filter_map(|v| Some((v.name.as_str(), v.value.numeric()?)))
+        .filter(|v| matches!(v.value, MatValue::Numeric { .. }))
+        .map(|v| (v.name.as_str(), &v.value))
         .collect();
-    let chosen = match &opts.channel {
-        Some(ch) => numeric.iter().find(|(n, _)| n == ch),
-        None => numeric.iter().max_by_key(|(_, d)| d.len()),
+    let listing = || {
+        numeric
+            .iter()
+            .map(|(n, v)| format!("{n} ({})", v.describe()))
+            .collect::<Vec<_>>()
+            .join(", ")
     };
-    let Some(&(name, data)) = chosen else {
-        return Err(ReadError::NoChannel {
-            path: path.to_path_buf(),
-            wanted: opts
-                .channel
-                .clone()
-                .unwrap_or_else(|| "a numeric vector".into()),
-            available: numeric
-                .iter()
-                .map(|(n, _)| *n)
-                .collect::<Vec<_>>()
-                .join(", "),
-        });
+    let (name, samples): (&str, Vec<f64>) = match &opts.channel {
+        Some(ch) => {
+            let by_name = numeric.iter().find(|(n, _)| n == ch);
+            match (by_name, split_column(ch)) {
+                (Some(&(name, v)), _) => {
+                    let item = format!("variable '{name}'");
+                    (name, samples_of(path, &item, v)?.to_vec())
+                }
+                (None, Some((base, k))) => {
+                    let Some(&(name, v)) = numeric.iter().find(|(n, _)| *n == base) else {
+                        return Err(ReadError::NoChannel {
+                            path: path.to_path_buf(),
+                            wanted: Some(ch.clone()),
+                            looked_for: "numeric vector",
+                            available: listing(),
+                        });
+                    };
+                    (name, column(path, name, v, k)?)
+                }
+                (None, None) => {
+                    return Err(ReadError::NoChannel {
+                        path: path.to_path_buf(),
+                        wanted: Some(ch.clone()),
+                        looked_for: "numeric vector",
+                        available: listing(),
+                    })
+                }
+            }
+        }
+        None => {
+            let vectors = numeric.iter().filter(|(_, v)| match v {
+                MatValue::Numeric { dims, complex, .. } => !complex && is_vector(dims),
+                _ => false,
+            });
+            let Some(&(name, v)) = vectors.max_by_key(|(_, v)| v.numeric().map_or(0, <[f64]>::len))
+            else {
+                return Err(ReadError::NoChannel {
+                    path: path.to_path_buf(),
+                    wanted: None,
+                    looked_for: "real numeric vector of samples (--channel NAME:K reads column K of a matrix)",
+                    available: listing(),
+                });
+            };
+            let item = format!("variable '{name}'");
+            (name, samples_of(path, &item, v)?.to_vec())
+        }
     };
     let rate = opts.sample_rate_hz.ok_or_else(|| ReadError::NoSampleRate {
         path: path.to_path_buf(),
         hint: "not a CWRU or MFPT file".into(),
     })?;
-    Ok(Record::new(data.to_vec(), RecordMeta::new(rate, name)))
+    let channel = opts.channel.clone().unwrap_or_else(|| name.to_string());
+    Ok(Record::new(samples, RecordMeta::new(rate, channel)))
+}
+
+/// Column `k` (from 1, as MATLAB counts) of the 2-D real matrix `v` called `name`.
+fn column(path: &Path, name: &str, v: &MatValue, k: usize) -> Result<Vec<f64>, ReadError> {
+    let item = format!("variable '{name}'");
+    let MatValue::Numeric {
+        dims,
+        data,
+        complex,
+    } = v
+    else {
+        return Err(malformed(path, &item, "a numeric matrix", v.describe()));
+    };
+    if *complex {
+        return Err(malformed(
+            path,
+            &item,
+            "real samples",
+            format!("a complex {} array", dims_text(dims)),
+        ));
+    }
+    let (rows, cols) = match dims.as_slice() {
+        [r, c] => (*r, *c),
+        _ => {
+            return Err(malformed(
+                path,
+                &item,
+                "a 2-D matrix whose columns are channels",
+                format!("a {} array", dims_text(dims)),
+            ))
+        }
+    };
+    if k == 0 || k > cols {
+        return Err(ReadError::NoChannel {
+            path: path.to_path_buf(),
+            wanted: Some(format!("{name}:{k}")),
+            looked_for: "column",
+            available: format!("{name}:1 to {name}:{cols} ({rows} rows each)"),
+        });
+    }
+    Ok(data[(k - 1) * rows..k * rows].to_vec())
 }
 
 #[cfg(test)]

@@ -54,8 +54,9 @@ struct Block {
 enum Got {
     Block(Block),
     Channel(::mcap::records::Channel),
-    /// A message on a channel not (yet) chosen.
-    OtherMessage(u16),
+    /// A message on a channel not (yet) chosen: its channel, log time and payload (kept,
+    /// so that the channel chosen by falling back on it loses no message).
+    OtherMessage(u16, u64, Vec<u8>),
     Metadata(BTreeMap<String, String>),
     Nothing,
 }
@@ -328,7 +329,8 @@ impl<R: Read> McapSource<R> {
                 wanted: src
                     .topic_wanted
                     .clone()
-                    .unwrap_or_else(|| "a /vibration/ or JSON channel".into()),
+                    .or_else(|| src.channel_hint.as_ref().map(|c| format!("/vibration/{c}"))),
+                looked_for: "/vibration/ channel, nor a JSON channel with messages,",
                 available: if topics.is_empty() {
                     "none".into()
                 } else {
@@ -484,7 +486,11 @@ impl<R: Read> McapSource<R> {
                                     header.log_time,
                                 )?)
                             } else if chosen.is_none() {
-                                Got::OtherMessage(header.channel_id)
+                                Got::OtherMessage(
+                                    header.channel_id,
+                                    header.log_time,
+                                    data.into_owned(),
+                                )
                             } else {
                                 Got::Nothing
                             }
@@ -520,7 +526,7 @@ impl<R: Read> McapSource<R> {
                         self.choose(id)?;
                     }
                 }
-                Some(Got::OtherMessage(id)) => {
+                Some(Got::OtherMessage(id, log_time, data)) => {
                     let fallback = self.topic_wanted.is_none()
                         && self.channel_hint.is_none()
                         && self
@@ -534,6 +540,10 @@ impl<R: Read> McapSource<R> {
                              (--topic picks another)",
                             self.topic
                         ));
+                        // This message is the channel's first: it counts.
+                        let b = decode(&self.name, &self.topic, &self.field, &data, log_time)?;
+                        self.messages += 1;
+                        return Ok(Some(b));
                     }
                 }
                 Some(Got::Metadata(m)) => {

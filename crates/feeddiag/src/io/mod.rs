@@ -73,13 +73,16 @@ pub enum ReadError {
         /// What was found.
         got: String,
     },
-    /// The requested channel (or any usable channel) is not in the file.
-    #[error("'{path}': no channel '{wanted}' (available: {available})")]
+    /// The requested channel (or, with none asked for, any usable channel) is not in the
+    /// file.
+    #[error("'{path}': {}", no_channel(wanted.as_deref(), looked_for, available))]
     NoChannel {
         /// The file.
         path: PathBuf,
-        /// The channel asked for.
-        wanted: String,
+        /// The channel asked for (`--channel`, `--topic`), if any.
+        wanted: Option<String>,
+        /// What a read without `--channel` looks for (`a sample column`, ...).
+        looked_for: &'static str,
         /// The channels the file has.
         available: String,
     },
@@ -132,6 +135,28 @@ pub enum ReadError {
     /// The samples read are not fit for analysis.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// Reading the file would take more memory than this machine allows
+    /// ([`crate::limits`]), or the file is larger than a file read whole may be.
+    #[error("'{path}': {source}")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// What it would need and the limit.
+        #[source]
+        source: crate::limits::OverBudget,
+    },
+}
+
+fn no_channel(wanted: Option<&str>, looked_for: &str, available: &str) -> String {
+    let available = if available.is_empty() {
+        "none"
+    } else {
+        available
+    };
+    match wanted {
+        Some(w) => format!("no channel '{w}' (available: {available})"),
+        None => format!("no {looked_for} to read (the file has: {available})"),
+    }
 }
 
 impl ReadError {
@@ -221,28 +246,77 @@ pub(crate) fn sniff_file(path: &Path) -> Result<Format, ReadError> {
     })
 }
 
-/// Read a whole file into memory, refusing files over `limit` bytes.
-pub(crate) fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
+/// Read a whole file into memory, refusing one over `limit` bytes before reading it (a
+/// regular file, by its size) or as soon as more arrives (a pipe or a device such as
+/// `/dev/zero`); the first `head` bytes are handed to `check` before the rest
+/// is read: a file that is not of the format (`/dev/urandom` named `.mat`) is refused
+/// after `head` bytes, not after gigabytes.
+pub(crate) fn read_bounded_after(
+    path: &Path,
+    limit: u64,
+    what: &str,
+    head: usize,
+    check: impl Fn(&[u8]) -> Result<(), ReadError>,
+) -> Result<Vec<u8>, ReadError> {
     use std::io::Read;
-    let f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
-    let mut buf = Vec::new();
-    f.take(limit.saturating_add(1))
+    let mut f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+    let too_large = |size: String| ReadError::Malformed {
+        path: path.to_path_buf(),
+        format: "file",
+        item: "size".into(),
+        expected: format!(
+            "at most {} for a {what} read whole (a quarter of the memory budget, {})",
+            crate::limits::human(limit),
+            crate::limits::budget().basis
+        ),
+        got: size,
+    };
+    let meta = f.metadata().map_err(|e| ReadError::io(path, e))?;
+    if meta.is_file() && meta.len() > limit {
+        return Err(too_large(format!("{} bytes", meta.len())));
+    }
+    let mut buf = Vec::with_capacity(if meta.is_file() {
+        usize::try_from(meta.len()).unwrap_or(0)
+    } else {
+        head
+    });
+    (&mut f)
+        .take(head as u64)
+        .read_to_end(&mut buf)
+        .map_err(|e| ReadError::io(path, e))?;
+    check(&buf)?;
+    f.take(limit.saturating_add(1).saturating_sub(buf.len() as u64))
         .read_to_end(&mut buf)
         .map_err(|e| ReadError::io(path, e))?;
     if buf.len() as u64 > limit {
-        return Err(ReadError::Malformed {
-            path: path.to_path_buf(),
-            format: "file",
-            item: "size".into(),
-            expected: format!("at most {limit} bytes for an in-memory read"),
-            got: "a larger file".into(),
-        });
+        return Err(too_large("more (the file goes on past the limit)".into()));
     }
     Ok(buf)
 }
 
-/// Largest file read whole into memory (MAT, WAV): 4 GiB.
+/// Largest file read whole into memory (MAT): the smaller of 4 GiB (the format's reach
+/// in practice) and a quarter of the [memory budget](crate::limits::budget), so that the
+/// file, its variables as `f64` and the analysis fit.
+pub fn max_in_memory_file_bytes() -> u64 {
+    MAX_IN_MEMORY_FILE_BYTES.min(crate::limits::budget().bytes / 4)
+}
+
+/// Absolute cap on a file read whole into memory (MAT): 4 GiB.
 pub const MAX_IN_MEMORY_FILE_BYTES: u64 = 4 << 30;
+
+/// Refuse a record of `count` samples (8 bytes each as `f64`) read whole from `path` when
+/// the memory budget cannot hold it.
+pub(crate) fn check_samples_fit(path: &Path, count: u64, format: &str) -> Result<(), ReadError> {
+    crate::limits::budget()
+        .check(
+            format!("reading its {count} samples whole ({format})"),
+            count as f64 * 8.0,
+        )
+        .map_err(|source| ReadError::TooLarge {
+            path: path.to_path_buf(),
+            source,
+        })
+}
 
 /// Failure to write a record.
 #[derive(Debug, thiserror::Error)]

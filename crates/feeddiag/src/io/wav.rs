@@ -15,7 +15,8 @@
 use std::io::Write;
 use std::path::Path;
 
-use super::{read_bounded, ReadError, ReadOptions, MAX_IN_MEMORY_FILE_BYTES};
+use super::stream::{non_finite, SampleSource};
+use super::{ReadError, ReadOptions};
 use crate::record::{Record, RecordMeta};
 
 /// A malformed WAV file: which part, what was expected, what was found.
@@ -73,33 +74,41 @@ impl WavFile<'_> {
 
     /// The samples of one channel as `f64`.
     pub fn channel(&self, index: usize) -> Vec<f64> {
-        let (bits, float) = match self.format {
-            SampleFormat::Pcm(b) => (b, false),
-            SampleFormat::Float(b) => (b, true),
-        };
-        let w = usize::from(bits / 8);
+        let w = self.format.width();
         let frame = w * usize::from(self.channels);
         self.data
             .chunks_exact(frame)
-            .map(|f| {
-                let s = &f[index * w..(index + 1) * w];
-                match (float, bits) {
-                    (true, 32) => f64::from(f32::from_le_bytes([s[0], s[1], s[2], s[3]])),
-                    (true, _) => {
-                        f64::from_le_bytes([s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]])
-                    }
-                    (false, 8) => (f64::from(s[0]) - 128.0) / 128.0,
-                    (false, 16) => f64::from(i16::from_le_bytes([s[0], s[1]])) / 32768.0,
-                    (false, 24) => {
-                        let v = i32::from_le_bytes([0, s[0], s[1], s[2]]) >> 8;
-                        f64::from(v) / 8_388_608.0
-                    }
-                    (false, _) => {
-                        f64::from(i32::from_le_bytes([s[0], s[1], s[2], s[3]])) / 2_147_483_648.0
-                    }
-                }
-            })
+            .map(|f| self.format.decode(&f[index * w..(index + 1) * w]))
             .collect()
+    }
+}
+
+impl SampleFormat {
+    /// Bytes per sample.
+    pub fn width(self) -> usize {
+        match self {
+            SampleFormat::Pcm(b) | SampleFormat::Float(b) => usize::from(b / 8),
+        }
+    }
+
+    /// One sample of [`SampleFormat::width`] bytes as `f64` (integer PCM scaled to
+    /// [-1, 1)).
+    pub fn decode(self, s: &[u8]) -> f64 {
+        match self {
+            SampleFormat::Float(32) => f64::from(f32::from_le_bytes([s[0], s[1], s[2], s[3]])),
+            SampleFormat::Float(_) => {
+                f64::from_le_bytes([s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]])
+            }
+            SampleFormat::Pcm(8) => (f64::from(s[0]) - 128.0) / 128.0,
+            SampleFormat::Pcm(16) => f64::from(i16::from_le_bytes([s[0], s[1]])) / 32768.0,
+            SampleFormat::Pcm(24) => {
+                let v = i32::from_le_bytes([0, s[0], s[1], s[2]]) >> 8;
+                f64::from(v) / 8_388_608.0
+            }
+            SampleFormat::Pcm(_) => {
+                f64::from(i32::from_le_bytes([s[0], s[1], s[2], s[3]])) / 2_147_483_648.0
+            }
+        }
     }
 }
 
@@ -220,38 +229,232 @@ fn parse_fmt(b: &[u8]) -> Result<(u32, u16, SampleFormat), WavError> {
     Ok((rate, channels, format))
 }
 
-/// Read a WAV file from disk into a record (not yet validated).
+/// Largest `fmt ` chunk read, bytes (16, 18 or 40 in practice).
+const MAX_FMT_BYTES: u32 = 1 << 10;
+/// Largest `fdmd` metadata chunk read, bytes (feeddiag writes a few hundred).
+const MAX_META_BYTES: u32 = 1 << 20;
+
+/// A streaming WAV source over a seekable reader (a file): the chunks are scanned once
+/// for `fmt `, `data` and `fdmd` (which may follow the data), then the data chunk is
+/// read in pieces, so memory stays bounded by one piece whatever the file's length.
 ///
-/// # Errors
-/// [`ReadError::Malformed`] for a malformed file, [`ReadError::NoChannel`] for a channel
-/// the file lacks.
-pub fn read_wav_file(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError> {
-    let bytes = read_bounded(path, MAX_IN_MEMORY_FILE_BYTES)?;
-    let wav = parse(&bytes).map_err(|e| ReadError::Malformed {
-        path: path.to_path_buf(),
-        format: "WAV",
-        item: e.item,
-        expected: e.expected,
-        got: e.got,
-    })?;
-    let n = usize::from(wav.channels);
-    let index = match opts.channel.as_deref() {
-        None => 0,
-        Some("left") if n == 2 => 0,
-        Some("right") if n == 2 => 1,
-        Some(c) => {
-            c.parse::<usize>()
-                .ok()
-                .filter(|i| *i < n)
-                .ok_or_else(|| ReadError::NoChannel {
-                    path: path.to_path_buf(),
-                    wanted: c.to_string(),
-                    available: format!("0..{}", n - 1),
-                })?
+/// Channels, rate and metadata as [`read_wav_file`]; the samples are those of
+/// [`parse`] + [`WavFile::channel`], bit for bit.
+pub struct WavSource<R> {
+    reader: R,
+    meta: RecordMeta,
+    warnings: Vec<String>,
+    format: SampleFormat,
+    channels: usize,
+    index: usize,
+    frames_left: u64,
+    frames: u64,
+    position: u64,
+    buf: Vec<u8>,
+}
+
+impl<R: std::io::Read + std::io::Seek> WavSource<R> {
+    /// Scan the file's chunks and position the reader at the first sample.
+    ///
+    /// # Errors
+    /// [`ReadError::Malformed`] (as [`parse`] names the chunk), [`ReadError::NoChannel`],
+    /// [`ReadError::Io`].
+    pub fn new(mut reader: R, opts: &ReadOptions, source_name: &str) -> Result<Self, ReadError> {
+        use std::io::SeekFrom;
+        let path = Path::new(source_name);
+        let io = |e| ReadError::io(path, e);
+        let bad = |e: WavError| ReadError::Malformed {
+            path: path.to_path_buf(),
+            format: "WAV",
+            item: e.item,
+            expected: e.expected,
+            got: e.got,
+        };
+        let len = reader.seek(SeekFrom::End(0)).map_err(io)?;
+        reader.seek(SeekFrom::Start(0)).map_err(io)?;
+        let mut head = [0u8; 12];
+        let got = read_up_to(&mut reader, &mut head).map_err(io)?;
+        if got < 12 || &head[..4] != b"RIFF" || &head[8..12] != b"WAVE" {
+            return Err(bad(err(
+                "header",
+                "'RIFF' .... 'WAVE'",
+                format!("{:?}", &head[..got]),
+            )));
         }
-    };
-    let mut meta = RecordMeta::new(f64::from(wav.sample_rate_hz), index.to_string());
-    if let Some(m) = wav.feeddiag_meta {
+        let mut pos: u64 = 12;
+        let mut fmt = None;
+        let mut data: Option<(u64, u64)> = None;
+        let mut meta_bytes: Option<Vec<u8>> = None;
+        let mut warnings = Vec::new();
+        while pos < len {
+            if len - pos < 8 {
+                return Err(bad(err(
+                    "chunk header",
+                    "8 bytes",
+                    format!("{} bytes at the end", len - pos),
+                )));
+            }
+            reader.seek(SeekFrom::Start(pos)).map_err(io)?;
+            let mut h = [0u8; 8];
+            reader.read_exact(&mut h).map_err(io)?;
+            let size = u32_at(&h, 4);
+            let name = String::from_utf8_lossy(&h[..4]).into_owned();
+            let body = pos + 8;
+            if u64::from(size) > len - body {
+                return Err(bad(err(
+                    &format!("chunk '{name}'"),
+                    format!("{size} bytes"),
+                    format!("{} bytes left (truncated file)", len - body),
+                )));
+            }
+            match &h[..4] {
+                b"fmt " => {
+                    if size > MAX_FMT_BYTES {
+                        return Err(bad(err(
+                            "chunk 'fmt '",
+                            format!("at most {MAX_FMT_BYTES} bytes"),
+                            format!("{size} bytes"),
+                        )));
+                    }
+                    let mut b = vec![0u8; size as usize];
+                    reader.read_exact(&mut b).map_err(io)?;
+                    fmt = Some(parse_fmt(&b).map_err(bad)?);
+                }
+                b"data" => data = Some((body, u64::from(size))),
+                b"fdmd" if size <= MAX_META_BYTES => {
+                    let mut b = vec![0u8; size as usize];
+                    reader.read_exact(&mut b).map_err(io)?;
+                    meta_bytes = Some(b);
+                }
+                b"fdmd" => warnings.push(format!(
+                    "ignored an fdmd metadata chunk of {size} bytes (at most {MAX_META_BYTES})"
+                )),
+                _ => {}
+            }
+            pos = body + u64::from(size) + u64::from(size & 1);
+        }
+        let (rate, channels, format) =
+            fmt.ok_or_else(|| bad(err("chunk 'fmt '", "a format chunk", "none")))?;
+        let (start, size) = data.ok_or_else(|| bad(err("chunk 'data'", "a data chunk", "none")))?;
+        let frame = (format.width() * usize::from(channels)) as u64;
+        if size % frame != 0 {
+            return Err(bad(err(
+                "chunk 'data'",
+                format!("a whole number of {frame}-byte frames"),
+                format!("{size} bytes"),
+            )));
+        }
+        let index = channel_index(path, opts, usize::from(channels))?;
+        let mut meta = wav_meta(rate, channels, index, meta_bytes.as_deref(), opts);
+        warnings.append(&mut meta.warnings);
+        meta.source = source_name.to_string();
+        reader.seek(SeekFrom::Start(start)).map_err(io)?;
+        Ok(WavSource {
+            reader,
+            meta,
+            warnings,
+            format,
+            channels: usize::from(channels),
+            index,
+            frames_left: size / frame,
+            frames: size / frame,
+            position: 0,
+            buf: Vec::new(),
+        })
+    }
+
+    /// Frames (samples per channel) in the data chunk.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+}
+
+/// Fill `buf` as far as the reader allows; the bytes read.
+fn read_up_to(r: &mut impl std::io::Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+impl<R: std::io::Read> SampleSource for WavSource<R> {
+    fn meta(&self) -> &RecordMeta {
+        &self.meta
+    }
+
+    fn read_chunk(&mut self, out: &mut Vec<f64>, max: usize) -> Result<usize, ReadError> {
+        let w = self.format.width();
+        let frame = w * self.channels;
+        // At most 1 MiB of bytes per read.
+        let k = (max as u64)
+            .min(self.frames_left)
+            .min(((1usize << 20) / frame).max(1) as u64) as usize;
+        if k == 0 {
+            return Ok(0);
+        }
+        self.buf.resize(k * frame, 0);
+        let path = Path::new(&self.meta.source);
+        self.reader
+            .read_exact(&mut self.buf)
+            .map_err(|e| ReadError::io(path, e))?;
+        for (i, f) in self.buf.chunks_exact(frame).enumerate() {
+            let v = self.format.decode(&f[self.index * w..(self.index + 1) * w]);
+            if !v.is_finite() {
+                return Err(non_finite(&self.meta.source, self.position + i as u64, v));
+            }
+            out.push(v);
+        }
+        self.frames_left -= k as u64;
+        self.position += k as u64;
+        Ok(k)
+    }
+
+    fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+}
+
+/// The channel `opts` asks for among `n`.
+fn channel_index(path: &Path, opts: &ReadOptions, n: usize) -> Result<usize, ReadError> {
+    match opts.channel.as_deref() {
+        None => Ok(0),
+        Some("left") if n == 2 => Ok(0),
+        Some("right") if n == 2 => Ok(1),
+        Some(c) => c
+            .parse::<usize>()
+            .ok()
+            .filter(|i| *i < n)
+            .ok_or_else(|| ReadError::NoChannel {
+                path: path.to_path_buf(),
+                wanted: Some(c.to_string()),
+                looked_for: "channel",
+                available: if n == 2 {
+                    "0 (left), 1 (right)".into()
+                } else {
+                    format!("0..{}", n - 1)
+                },
+            }),
+    }
+}
+
+/// The metadata of a WAV file: the `fdmd` chunk's if readable, else the rate and the
+/// channel index; `--fs` overrides the rate, with a warning when it differs.
+fn wav_meta(
+    rate: u32,
+    channels: u16,
+    index: usize,
+    fdmd: Option<&[u8]>,
+    opts: &ReadOptions,
+) -> RecordMeta {
+    let n = usize::from(channels);
+    let mut meta = RecordMeta::new(f64::from(rate), index.to_string());
+    if let Some(m) = fdmd {
         match serde_json::from_slice::<RecordMeta>(m) {
             Ok(stored) => {
                 meta = stored;
@@ -267,9 +470,35 @@ pub fn read_wav_file(path: &Path, opts: &ReadOptions) -> Result<Record, ReadErro
         ));
     }
     if let Some(fs) = opts.sample_rate_hz {
+        if fs != meta.sample_rate_hz {
+            meta.warnings.push(format!(
+                "--fs {fs} Hz overrides the file's sample rate of {} Hz",
+                meta.sample_rate_hz
+            ));
+        }
         meta.sample_rate_hz = fs;
     }
-    Ok(Record::new(wav.channel(index), meta))
+    meta
+}
+
+/// Read a WAV file from disk into a record (not yet validated), through [`WavSource`]:
+/// the file is never held in memory, only its samples as `f64`, and those only when the
+/// [memory budget](crate::limits) allows.
+///
+/// # Errors
+/// [`ReadError::Malformed`] for a malformed file, [`ReadError::NoChannel`] for a channel
+/// the file lacks, [`ReadError::TooLarge`] for more samples than the budget holds.
+pub fn read_wav_file(path: &Path, opts: &ReadOptions) -> Result<Record, ReadError> {
+    let f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+    let mut src = WavSource::new(
+        std::io::BufReader::new(f),
+        opts,
+        &path.display().to_string(),
+    )?;
+    super::check_samples_fit(path, src.frames(), "WAV")?;
+    let mut rec = super::stream::collect(&mut src)?;
+    rec.meta.source = path.display().to_string();
+    Ok(rec)
 }
 
 /// Write `record` as mono IEEE float 64 WAV with an `fdmd` metadata chunk.

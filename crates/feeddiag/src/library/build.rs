@@ -63,6 +63,9 @@ pub struct BuildReport {
     pub cells: usize,
     /// Cells taken from the journal of an earlier run.
     pub cells_resumed: usize,
+    /// Journal frames of an earlier run dropped as damaged or cut (their cells are built
+    /// again).
+    pub journal_frames_dropped: usize,
     /// Entries written (grid points of the shard).
     pub entries: usize,
     /// Wall time of this run, s.
@@ -412,7 +415,7 @@ pub fn build_library(
     let header = plan.header(grid, shard);
     let jpath = journal_path(out);
     let jheader = journal_header(&header, shard)?;
-    let (journal, done) = if jpath.exists() {
+    let (journal, done, mut dropped) = if jpath.exists() {
         if !options.resume {
             return Err(LibraryError::Journal {
                 path: jpath,
@@ -420,9 +423,10 @@ pub fn build_library(
                     .into(),
             });
         }
-        Journal::resume(&jpath, &jheader)?
+        let (j, r) = Journal::resume(&jpath, &jheader)?;
+        (j, r.cells, r.dropped_frames)
     } else {
-        (Journal::create(&jpath, &jheader)?, Vec::new())
+        (Journal::create(&jpath, &jheader)?, Vec::new(), 0)
     };
     let cells: Vec<usize> = shard.cells(grid.cell_count()).collect();
     let per = grid.points_per_cell();
@@ -442,6 +446,9 @@ pub fn build_library(
             let c = rec.cell;
             have[c] = Some(rec);
             resumed += 1;
+        } else {
+            // Intact but not of this shard's cells (or a repeat): not used.
+            dropped += 1;
         }
     }
     let todo: Vec<usize> = cells
@@ -505,6 +512,7 @@ pub fn build_library(
         shard,
         cells: cells.len(),
         cells_resumed: resumed,
+        journal_frames_dropped: dropped,
         entries: lines.len(),
         elapsed_s: started.elapsed().as_secs_f64(),
     })

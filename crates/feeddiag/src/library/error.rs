@@ -89,11 +89,13 @@ pub enum LibraryError {
         /// Why.
         message: String,
     },
-    /// The entries parse but their checksum is not the header's.
-    #[error("'{path}': checksum mismatch: the header says crc32 {expected}, the entries give {found} (an entry was altered)")]
+    /// The header or the entries parse but their checksum is not the one stated.
+    #[error("'{path}': checksum mismatch in its {what}: the header says crc32 {expected}, they give {found} (altered or damaged)")]
     Checksum {
         /// The file.
         path: PathBuf,
+        /// What was checked: `header` or `entries`.
+        what: &'static str,
         /// Checksum in the header.
         expected: String,
         /// Checksum of the entries.

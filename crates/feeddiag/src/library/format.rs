@@ -75,6 +75,12 @@ pub struct Header {
     pub grid: GridSpec,
     /// The machine, in full.
     pub machine: Machine,
+    /// CRC-32 (IEEE) of this header line as written without this field, as 8 hex digits:
+    /// with `entries_crc32`, every byte of the file is checked. Absent in libraries
+    /// written before it was introduced (still read: their header is then checked for
+    /// consistency with its grid and machine only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub header_crc32: Option<String>,
 }
 
 impl Header {
@@ -100,6 +106,7 @@ impl Header {
             features,
             grid: grid.spec.clone(),
             machine: grid.machine.clone(),
+            header_crc32: None,
         }
     }
 
@@ -110,6 +117,7 @@ impl Header {
             entries: 0,
             entries_crc32: String::new(),
             shard: None,
+            header_crc32: None,
             ..self.clone()
         }
     }
@@ -276,6 +284,7 @@ pub fn render(header: &Header, lines: &[EntryLine]) -> Result<Vec<u8>, LibraryEr
     let mut h = header.clone();
     h.entries = lines.len();
     h.entries_crc32 = format!("{:08x}", crc32fast::hash(&body));
+    h.header_crc32 = Some(header_crc(&h)?);
     let mut out = header_line(&h)?.into_bytes();
     out.push(b'\n');
     out.extend_from_slice(&body);
@@ -292,6 +301,142 @@ pub fn write(path: &Path, header: &Header, lines: &[EntryLine]) -> Result<(), Li
         path: e.path,
         source: e.source,
     })
+}
+
+/// The `header_crc32` of `h`: CRC-32 of its line written without that field.
+fn header_crc(h: &Header) -> Result<String, LibraryError> {
+    let blank = Header {
+        header_crc32: None,
+        ..h.clone()
+    };
+    Ok(format!(
+        "{:08x}",
+        crc32fast::hash(header_line(&blank)?.as_bytes())
+    ))
+}
+
+/// Longest header line read, bytes (the shipped library's is about 20 KB).
+pub const MAX_HEADER_LINE_BYTES: usize = 16 << 20;
+/// Longest entry line read, bytes (the shipped library's are about 2.5 KB).
+pub const MAX_ENTRY_LINE_BYTES: usize = 1 << 20;
+/// Memory an entry takes once loaded besides its feature values, bytes (inputs,
+/// resonances, vectors' headers), for the memory check before loading.
+const ENTRY_OVERHEAD_BYTES: f64 = 512.0;
+
+/// Read one line of at most `limit` bytes into `buf` (cleared first), newline included.
+/// `Ok(None)` at the end of input; `Err(None)` for a line over the limit.
+fn read_line_bounded(
+    r: &mut impl std::io::BufRead,
+    buf: &mut Vec<u8>,
+    limit: usize,
+) -> Result<Option<()>, Option<std::io::Error>> {
+    buf.clear();
+    loop {
+        let chunk = match r.fill_buf() {
+            Ok(c) => c,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(Some(e)),
+        };
+        if chunk.is_empty() {
+            return Ok((!buf.is_empty()).then_some(()));
+        }
+        let (take, done) = match chunk.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (chunk.len(), false),
+        };
+        buf.extend_from_slice(&chunk[..take]);
+        r.consume(take);
+        if buf.len() > limit.saturating_add(1) {
+            return Err(None);
+        }
+        if done {
+            return Ok(Some(()));
+        }
+    }
+}
+
+/// Check that a header agrees with its own grid and machine (the fields derived from
+/// them), and that its window and entries fit in memory: a header edited by hand (say
+/// `window_samples = 1e12`) is refused before anything is sized by it.
+fn check_header(path: &Path, h: &Header) -> Result<(), LibraryError> {
+    let bad = |message: String| LibraryError::BadHeader {
+        path: path.to_path_buf(),
+        message,
+    };
+    let grid = Grid::new(h.grid.clone(), h.machine.clone())
+        .map_err(|e| bad(format!("its grid and machine are not valid: {e}")))?;
+    let mismatch = |field: &str, got: String, want: String| {
+        bad(format!(
+            "{field} is {got}, but its grid and machine give {want} (the header was altered)"
+        ))
+    };
+    if h.grid_points != grid.point_count() {
+        return Err(mismatch(
+            "grid_points",
+            h.grid_points.to_string(),
+            grid.point_count().to_string(),
+        ));
+    }
+    if h.grid_cells != grid.cell_count() {
+        return Err(mismatch(
+            "grid_cells",
+            h.grid_cells.to_string(),
+            grid.cell_count().to_string(),
+        ));
+    }
+    if h.sample_rate_hz != grid.spec.simulation.sample_rate_hz {
+        return Err(mismatch(
+            "sample_rate_hz",
+            h.sample_rate_hz.to_string(),
+            grid.spec.simulation.sample_rate_hz.to_string(),
+        ));
+    }
+    if h.window_samples != grid.window_samples() {
+        return Err(mismatch(
+            "window_samples",
+            h.window_samples.to_string(),
+            grid.window_samples().to_string(),
+        ));
+    }
+    let q = grid.spec.simulation.quantity;
+    if h.quantity != q || h.units != q.units().symbol() {
+        return Err(mismatch(
+            "quantity",
+            format!("{} in {}", h.quantity.name(), h.units),
+            format!("{} in {}", q.name(), q.units().symbol()),
+        ));
+    }
+    if h.feature_config != grid.feature_config() {
+        return Err(bad(
+            "feature_config differs from what its grid and machine give (the header was altered)"
+                .into(),
+        ));
+    }
+    if h.entries > h.grid_points {
+        return Err(mismatch(
+            "entries",
+            h.entries.to_string(),
+            format!("at most grid_points = {}", h.grid_points),
+        ));
+    }
+    if let Some(sh) = h.shard {
+        if sh.count == 0 || sh.index >= sh.count {
+            return Err(bad(format!("shard {sh} is not a part of a grid")));
+        }
+    }
+    let budget = crate::limits::budget();
+    budget
+        .check(
+            format!("its {} entries of {} features", h.entries, h.features.len()),
+            h.entries as f64 * (h.features.len() as f64 * 8.0 + ENTRY_OVERHEAD_BYTES),
+        )
+        .map_err(|e| bad(e.to_string()))?;
+    crate::limits::check_window(
+        &format!("its window of {} samples", h.window_samples),
+        h.window_samples,
+    )
+    .map_err(|e| bad(e.to_string()))?;
+    Ok(())
 }
 
 fn parse_header(path: &Path, line: &str) -> Result<Header, LibraryError> {
@@ -319,6 +464,18 @@ fn parse_header(path: &Path, line: &str) -> Result<Header, LibraryError> {
     if h.features.names.len() != h.features.units.len() {
         return Err(bad("features: names and units differ in length".into()));
     }
+    if let Some(stated) = &h.header_crc32 {
+        let found = header_crc(&h)?;
+        if &found != stated {
+            return Err(LibraryError::Checksum {
+                path: path.to_path_buf(),
+                what: "header",
+                expected: stated.clone(),
+                found,
+            });
+        }
+    }
+    check_header(path, &h)?;
     Ok(h)
 }
 
@@ -327,23 +484,40 @@ fn parse_header(path: &Path, line: &str) -> Result<Header, LibraryError> {
 /// # Errors
 /// An unreadable file, a bad header, or another format version.
 pub fn read_header(path: &Path) -> Result<(Header, u64), LibraryError> {
-    use std::io::BufRead;
     let file = std::fs::File::open(path).map_err(|e| LibraryError::io(path, e))?;
     let size = file
         .metadata()
         .map_err(|e| LibraryError::io(path, e))?
         .len();
-    let mut first = String::new();
-    std::io::BufReader::new(file)
-        .read_line(&mut first)
-        .map_err(|e| LibraryError::io(path, e))?;
-    if first.is_empty() {
-        return Err(LibraryError::BadHeader {
-            path: path.to_path_buf(),
-            message: "empty file".into(),
-        });
+    let mut r = std::io::BufReader::new(file);
+    let mut first = Vec::new();
+    let line = first_line(path, &mut r, &mut first)?;
+    Ok((parse_header(path, line)?, size))
+}
+
+/// The first line of a library (its header), at most [`MAX_HEADER_LINE_BYTES`].
+fn first_line<'b>(
+    path: &Path,
+    r: &mut impl std::io::BufRead,
+    buf: &'b mut Vec<u8>,
+) -> Result<&'b str, LibraryError> {
+    let bad = |message: String| LibraryError::BadHeader {
+        path: path.to_path_buf(),
+        message,
+    };
+    match read_line_bounded(r, buf, MAX_HEADER_LINE_BYTES) {
+        Ok(Some(())) => {}
+        Ok(None) => return Err(bad("empty file".into())),
+        Err(Some(e)) => return Err(LibraryError::io(path, e)),
+        Err(None) => {
+            return Err(bad(format!(
+                "its first line goes on past {} (a library header is a few tens of KB)",
+                crate::limits::human(MAX_HEADER_LINE_BYTES as u64)
+            )))
+        }
     }
-    Ok((parse_header(path, first.trim_end_matches('\n'))?, size))
+    let text = std::str::from_utf8(buf).map_err(|e| bad(format!("not UTF-8 text ({e})")))?;
+    Ok(text.trim_end_matches('\n'))
 }
 
 /// Parse the bytes of a library file into its header and entry lines, checking
@@ -353,58 +527,69 @@ pub fn read_header(path: &Path) -> Result<(Header, u64), LibraryError> {
 /// [`LibraryError::BadHeader`], [`LibraryError::FormatVersion`],
 /// [`LibraryError::Truncated`], [`LibraryError::BadEntry`], [`LibraryError::Checksum`].
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<EntryLine>), LibraryError> {
-    let text = std::str::from_utf8(bytes).map_err(|e| LibraryError::BadHeader {
-        path: path.to_path_buf(),
-        message: format!("not UTF-8 text ({e})"),
-    })?;
-    let (first, body) = match text.split_once('\n') {
-        Some(p) => p,
-        None if text.is_empty() => {
-            return Err(LibraryError::BadHeader {
-                path: path.to_path_buf(),
-                message: "empty file".into(),
-            })
-        }
-        None => (text, ""),
-    };
-    let header = parse_header(path, first)?;
-    let mut complete: Vec<&str> = body.split_inclusive('\n').collect();
-    let cut = complete.last().is_some_and(|l| !l.ends_with('\n'));
-    if cut {
-        complete.pop();
-    }
-    if complete.len() < header.entries {
-        return Err(LibraryError::Truncated {
-            path: path.to_path_buf(),
-            expected: header.entries,
-            found: complete.len(),
-            partial: if cut {
-                " and the start of one more"
-            } else {
-                ""
-            },
-        });
-    }
+    parse_reader(path, bytes)
+}
+
+/// As [`parse`], reading from `r` line by line: the header first (at most
+/// [`MAX_HEADER_LINE_BYTES`], checked before anything else is read), then the entries it
+/// announces (each at most [`MAX_ENTRY_LINE_BYTES`]), so that neither a huge file nor a
+/// device such as `/dev/zero` is read further than a library can be.
+///
+/// # Errors
+/// As [`parse`]; [`LibraryError::Io`] for a read error.
+pub fn parse_reader(
+    path: &Path,
+    mut r: impl std::io::BufRead,
+) -> Result<(Header, Vec<EntryLine>), LibraryError> {
+    let mut buf = Vec::new();
+    let header = parse_header(path, first_line(path, &mut r, &mut buf)?)?;
     let bad = |line: usize, message: String| LibraryError::BadEntry {
         path: path.to_path_buf(),
         line,
         message,
     };
-    if complete.len() > header.entries || cut {
-        return Err(bad(
-            header.entries + 2,
-            format!(
-                "the header announces {} entries but more text follows",
-                header.entries
-            ),
-        ));
-    }
+    let mut crc = crc32fast::Hasher::new();
     let mut lines = Vec::with_capacity(header.entries);
     let mut prev: Option<usize> = None;
     let nfeat = header.features.len();
-    for (i, raw) in complete.iter().enumerate() {
-        let line_no = i + 2;
-        let e: EntryLine = serde_json::from_str(raw.trim_end_matches('\n'))
+    loop {
+        let line_no = lines.len() + 2;
+        match read_line_bounded(&mut r, &mut buf, MAX_ENTRY_LINE_BYTES) {
+            Ok(None) => break,
+            Ok(Some(())) => {}
+            Err(Some(e)) => return Err(LibraryError::io(path, e)),
+            Err(None) => {
+                return Err(bad(
+                    line_no,
+                    format!(
+                        "longer than {} (an entry is a few KB)",
+                        crate::limits::human(MAX_ENTRY_LINE_BYTES as u64)
+                    ),
+                ))
+            }
+        }
+        let complete = buf.last() == Some(&b'\n');
+        if lines.len() >= header.entries {
+            return Err(bad(
+                header.entries + 2,
+                format!(
+                    "the header announces {} entries but more text follows",
+                    header.entries
+                ),
+            ));
+        }
+        if !complete {
+            return Err(LibraryError::Truncated {
+                path: path.to_path_buf(),
+                expected: header.entries,
+                found: lines.len(),
+                partial: " and the start of one more",
+            });
+        }
+        crc.update(&buf);
+        let text =
+            std::str::from_utf8(&buf).map_err(|e| bad(line_no, format!("not UTF-8 text ({e})")))?;
+        let e: EntryLine = serde_json::from_str(text.trim_end_matches('\n'))
             .map_err(|e| bad(line_no, e.to_string()))?;
         if e.features.len() != nfeat {
             return Err(bad(
@@ -427,15 +612,35 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<EntryLine>), Libr
         prev = Some(e.index);
         lines.push(e);
     }
-    let found = format!("{:08x}", crc32fast::hash(body.as_bytes()));
+    if lines.len() < header.entries {
+        return Err(LibraryError::Truncated {
+            path: path.to_path_buf(),
+            expected: header.entries,
+            found: lines.len(),
+            partial: "",
+        });
+    }
+    let found = format!("{:08x}", crc.finalize());
     if found != header.entries_crc32 {
         return Err(LibraryError::Checksum {
             path: path.to_path_buf(),
+            what: "entries",
             expected: header.entries_crc32.clone(),
             found,
         });
     }
     Ok((header, lines))
+}
+
+/// Open and parse a library file ([`parse_reader`]); its size in bytes too.
+///
+/// # Errors
+/// As [`parse_reader`].
+pub fn read_file(path: &Path) -> Result<(Header, Vec<EntryLine>, u64), LibraryError> {
+    let f = std::fs::File::open(path).map_err(|e| LibraryError::io(path, e))?;
+    let size = f.metadata().map_err(|e| LibraryError::io(path, e))?.len();
+    let (h, l) = parse_reader(path, std::io::BufReader::new(f))?;
+    Ok((h, l, size))
 }
 
 impl SignatureLibrary {
@@ -444,8 +649,7 @@ impl SignatureLibrary {
     /// # Errors
     /// An unreadable file; as [`parse`].
     pub fn load(path: &Path) -> Result<Self, LibraryError> {
-        let bytes = std::fs::read(path).map_err(|e| LibraryError::io(path, e))?;
-        let (header, lines) = parse(path, &bytes)?;
+        let (header, lines, size_bytes) = read_file(path)?;
         let schema = Arc::new(header.features.clone());
         let entries = lines
             .into_iter()
@@ -464,7 +668,7 @@ impl SignatureLibrary {
             .collect();
         Ok(SignatureLibrary {
             path: path.to_path_buf(),
-            size_bytes: bytes.len() as u64,
+            size_bytes,
             header,
             schema,
             entries,

@@ -4,9 +4,11 @@
 //! A journal is a text file beside the output (`LIB.journal`). Every line is a frame
 //! `LEN CRC JSON\n`: `LEN` the decimal byte length of `JSON`, `CRC` its CRC-32 as 8 hex
 //! digits. The first frame is a [`JournalHeader`] naming the build; every other frame is
-//! a [`CellRecord`]. On resume the frames are read in order up to the first that is cut
-//! or fails its check (the one being written when the process died); the file is cut back
-//! to the last good frame and appending continues from there.
+//! a [`CellRecord`]. On resume every intact frame is kept: a frame that is cut (the one
+//! being written when the process died) or fails its check (a damaged disk block) is
+//! dropped and reading goes on at the next line, so the intact frames after it are kept
+//! too; the journal is rewritten with the intact frames only (atomically) and appending
+//! continues from there. [`Resumed`] says how many frames were dropped.
 
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -41,6 +43,16 @@ pub struct CellRecord {
     pub cell: usize,
     /// Its entries.
     pub entries: Vec<EntryLine>,
+}
+
+/// What [`Journal::resume`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resumed {
+    /// The intact cells, in journal order.
+    pub cells: Vec<CellRecord>,
+    /// Frames dropped: damaged (failing their length or CRC check, or not a cell), or cut
+    /// at the end of the file.
+    pub dropped_frames: usize,
 }
 
 /// An open journal, appending.
@@ -103,18 +115,19 @@ impl Journal {
         })
     }
 
-    /// Reopen the journal at `path` for the build `header` names: the cells it holds,
-    /// and the journal cut back to its last good frame, ready to append.
+    /// Reopen the journal at `path` for the build `header` names: the intact cells it
+    /// holds (every one, those after a damaged frame included) and how many frames were
+    /// dropped; the journal is rewritten with the intact frames only, ready to append.
     ///
     /// # Errors
     /// [`LibraryError::Journal`] for a journal of another build or without a readable
-    /// header; [`LibraryError::Io`].
-    pub fn resume(
-        path: &Path,
-        header: &JournalHeader,
-    ) -> Result<(Self, Vec<CellRecord>), LibraryError> {
+    /// header; [`LibraryError::Io`] (a journal larger than a quarter of the memory budget
+    /// included).
+    pub fn resume(path: &Path, header: &JournalHeader) -> Result<(Self, Resumed), LibraryError> {
         let io = |e| LibraryError::io(path, e);
-        let bytes = std::fs::read(path).map_err(io)?;
+        let limit = crate::limits::budget().bytes / 4;
+        let bytes =
+            crate::limits::read_bounded(path, limit, "a library build journal").map_err(io)?;
         let bad = |message: String| LibraryError::Journal {
             path: path.to_path_buf(),
             message,
@@ -130,24 +143,43 @@ impl Journal {
                 found.shard, found.identity_crc32, header.shard, header.identity_crc32
             )));
         }
+        let mut kept: Vec<u8> = bytes[..at].to_vec();
         let mut cells = Vec::new();
-        while let Some((json, next)) = next_frame(&bytes, at) {
-            match serde_json::from_str::<CellRecord>(json) {
-                Ok(c) => cells.push(c),
-                Err(_) => break,
+        let mut dropped_frames = 0;
+        while at < bytes.len() {
+            let parsed = next_frame(&bytes, at).and_then(|(json, next)| {
+                Some((serde_json::from_str::<CellRecord>(json).ok()?, next))
+            });
+            match parsed {
+                Some((cell, next)) => {
+                    kept.extend_from_slice(&bytes[at..next]);
+                    cells.push(cell);
+                    at = next;
+                }
+                None => {
+                    // A damaged or cut frame: skip to the next line (a frame is one line).
+                    dropped_frames += 1;
+                    at = match bytes[at..].iter().position(|&b| b == b'\n') {
+                        Some(i) => at + i + 1,
+                        None => bytes.len(),
+                    };
+                }
             }
-            at = next;
         }
-        let file = OpenOptions::new().write(true).open(path).map_err(io)?;
-        file.set_len(at as u64).map_err(io)?;
-        file.sync_all().map_err(io)?;
+        if kept.len() != bytes.len() {
+            crate::atomic::write_atomic(path, |w| w.write_all(&kept))
+                .map_err(|e| LibraryError::io(path, e.source))?;
+        }
         let file = OpenOptions::new().append(true).open(path).map_err(io)?;
         Ok((
             Journal {
                 path: path.to_path_buf(),
                 file,
             },
-            cells,
+            Resumed {
+                cells,
+                dropped_frames,
+            },
         ))
     }
 
@@ -206,16 +238,56 @@ mod tests {
         let mut f = OpenOptions::new().append(true).open(&p).unwrap();
         f.write_all(b"40 deadbeef {\"cell\":4,").unwrap();
         drop(f);
-        let (mut j, cells) = Journal::resume(&p, &h).unwrap();
-        assert_eq!(cells, vec![c.clone()]);
+        let (mut j, r) = Journal::resume(&p, &h).unwrap();
+        assert_eq!(r.cells, vec![c.clone()]);
+        assert_eq!(r.dropped_frames, 1);
         assert_eq!(std::fs::metadata(&p).unwrap().len(), good);
         j.append(&c).unwrap();
-        let (_, cells) = Journal::resume(&p, &h).unwrap();
-        assert_eq!(cells.len(), 2);
+        let (_, r) = Journal::resume(&p, &h).unwrap();
+        assert_eq!(r.cells.len(), 2);
+        assert_eq!(r.dropped_frames, 0);
         let other = JournalHeader {
             shard: Shard { index: 1, count: 2 },
             ..h
         };
         assert!(Journal::resume(&p, &other).is_err());
+    }
+
+    #[test]
+    fn resume_keeps_the_frames_after_a_damaged_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("lib.journal");
+        let h = JournalHeader {
+            journal: JOURNAL_FORMAT.into(),
+            identity_crc32: "89abcdef".into(),
+            shard: Shard::WHOLE,
+        };
+        let mut j = Journal::create(&p, &h).unwrap();
+        for cell in 0..6 {
+            j.append(&CellRecord {
+                cell,
+                entries: vec![],
+            })
+            .unwrap();
+        }
+        drop(j);
+        // Damage the third cell's frame (one flipped byte inside its JSON).
+        let mut bytes = std::fs::read(&p).unwrap();
+        let third = bytes.windows(9).position(|w| w == b"\"cell\":2,").unwrap();
+        bytes[third + 8] = b'7';
+        std::fs::write(&p, &bytes).unwrap();
+        let (mut j, r) = Journal::resume(&p, &h).unwrap();
+        let got: Vec<usize> = r.cells.iter().map(|c| c.cell).collect();
+        assert_eq!(got, [0, 1, 3, 4, 5]);
+        assert_eq!(r.dropped_frames, 1);
+        // The journal now holds only intact frames, and appends after them.
+        j.append(&CellRecord {
+            cell: 2,
+            entries: vec![],
+        })
+        .unwrap();
+        let (_, r) = Journal::resume(&p, &h).unwrap();
+        assert_eq!(r.cells.len(), 6);
+        assert_eq!(r.dropped_frames, 0);
     }
 }

@@ -53,8 +53,7 @@ pub fn merge_files(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, Librar
     let mut first: Option<Header> = None;
     let mut all: Vec<(EntryLine, usize)> = Vec::new();
     for (k, path) in inputs.iter().enumerate() {
-        let bytes = std::fs::read(path).map_err(|e| LibraryError::io(path, e))?;
-        let (header, lines) = format::parse(path, &bytes)?;
+        let (header, lines, _) = format::read_file(path)?;
         match &first {
             None => first = Some(header),
             Some(h) => {

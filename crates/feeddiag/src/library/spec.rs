@@ -477,7 +477,12 @@ impl Grid {
     /// # Errors
     /// An unreadable or invalid grid or machine file, with the field named.
     pub fn load(path: &Path) -> Result<Self, LibraryError> {
-        let text = std::fs::read_to_string(path).map_err(|e| LibraryError::io(path, e))?;
+        let text = crate::limits::read_to_string_bounded(
+            path,
+            crate::limits::MAX_SPEC_FILE_BYTES,
+            "a grid spec",
+        )
+        .map_err(|e| LibraryError::io(path, e))?;
         let spec = GridSpec::from_toml_str(&text, &path.display().to_string())?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let machine_path: PathBuf = dir.join(&spec.machine);

@@ -267,12 +267,20 @@ impl Machine {
         Ok(m)
     }
 
-    /// Read and validate a machine file.
+    /// Read and validate a machine file (at most
+    /// [`MAX_SPEC_FILE_BYTES`](crate::limits::MAX_SPEC_FILE_BYTES): a machine description
+    /// is a few kilobytes).
     ///
     /// # Errors
-    /// [`MachineError::Io`], [`MachineError::Parse`] or a validation failure.
+    /// [`MachineError::Io`] (a larger file included), [`MachineError::Parse`] or a
+    /// validation failure.
     pub fn load(path: &Path) -> Result<Self, MachineError> {
-        let text = std::fs::read_to_string(path).map_err(|e| MachineError::Io {
+        let text = crate::limits::read_to_string_bounded(
+            path,
+            crate::limits::MAX_SPEC_FILE_BYTES,
+            "a machine description",
+        )
+        .map_err(|e| MachineError::Io {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
@@ -330,7 +338,7 @@ impl Machine {
         positive("bearing.mass_kg", b.mass_kg)?;
         positive("bearing.youngs_modulus_gpa", b.youngs_modulus_gpa)?;
         poisson("bearing.poisson_ratio", b.poisson_ratio)?;
-        positive("bearing.stiffness_factor", b.stiffness_factor)?;
+        factor("bearing.stiffness_factor", b.stiffness_factor)?;
         if b.ball_diameter_mm >= b.pitch_diameter_mm {
             return Err(MachineError::Inconsistent {
                 field: "bearing.ball_diameter_mm",
@@ -389,7 +397,7 @@ impl Machine {
         non_negative("nut.worktable_mass_kg", n.worktable_mass_kg)?;
         positive("nut.youngs_modulus_gpa", n.youngs_modulus_gpa)?;
         poisson("nut.poisson_ratio", n.poisson_ratio)?;
-        positive("nut.stiffness_factor", n.stiffness_factor)?;
+        factor("nut.stiffness_factor", n.stiffness_factor)?;
         if n.ball_diameter_mm >= s.pitch_diameter_mm {
             return Err(MachineError::Inconsistent {
                 field: "nut.ball_diameter_mm",
@@ -415,6 +423,20 @@ impl Machine {
             }
         }
         Ok(())
+    }
+}
+
+/// A correction factor on a Hertz constant: within three orders of magnitude of the
+/// theory's 1 (a frequency 30 times off), else the "correction" is a different machine.
+fn factor(field: &'static str, value: f64) -> Result<(), MachineError> {
+    if value.is_finite() && (1e-3..=1e3).contains(&value) {
+        Ok(())
+    } else {
+        Err(MachineError::OutOfRange {
+            field,
+            value,
+            expected: "a correction factor in [0.001, 1000]",
+        })
     }
 }
 
