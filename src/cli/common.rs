@@ -318,6 +318,17 @@ impl SolverArgs {
     /// # Errors
     /// An unknown method or output quantity.
     pub fn spec(&self) -> anyhow::Result<SimulationSpec> {
+        for (flag, v, unit) in [
+            ("--duration", self.duration, "s"),
+            ("--fs", self.fs_hz, "Hz"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{flag} {v}: expected a finite value > 0 {unit}");
+            }
+        }
+        if !(self.settle.is_finite() && self.settle >= 0.0) {
+            bail!("--settle {}: expected a finite time >= 0 s", self.settle);
+        }
         let method = match self.method.as_str() {
             "dopri5" => {
                 if let Some(s) = self.step {

@@ -246,7 +246,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     feeddiag::limits::budget()
         .check(
             format!(
-                "--fs {} Hz: the sweep's windows ({n_window} samples each, {curves_at_once} curves at once)",
+                "--fs {} Hz: the sweep's windows ({n_window} samples each, {curves_at_once} curve(s) at once)",
                 a.fs_hz
             ),
             n_window * 8.0 * 4.0 * curves_at_once,

@@ -143,7 +143,7 @@ pub fn read_bounded(path: &std::path::Path, limit: u64, what: &str) -> std::io::
     let over = |got: String| {
         std::io::Error::new(
             std::io::ErrorKind::InvalidData,
-            format!("{got}: at most {} is read as {what}", human(limit)),
+            format!("it holds {got}, and {what} is read up to {}", human(limit)),
         )
     };
     if meta.is_file() && meta.len() > limit {

@@ -48,6 +48,9 @@ pub enum Fault {
     InnerRace,
     /// Rolling-element defect (2×BSF series).
     RollingElement,
+    /// No usable signal: a dead or clipped sensor ([`super::validity`]); nothing was
+    /// analysed.
+    NoSignal,
 }
 
 impl Fault {
@@ -58,6 +61,7 @@ impl Fault {
             Fault::OuterRace => "outer_race",
             Fault::InnerRace => "inner_race",
             Fault::RollingElement => "rolling_element",
+            Fault::NoSignal => "no_signal",
         }
     }
 
@@ -194,6 +198,43 @@ pub struct Diagnosis {
     /// The method in words.
     pub method: &'static str,
 }
+
+impl Diagnosis {
+    /// The diagnosis of a record without a usable signal: `no_signal`, confidence 1 (the
+    /// check is exact), no evidence, `method` saying why; `None` for a record whose time
+    /// features cannot be computed (empty, or a non-finite sample).
+    pub fn no_signal(
+        config: &DiagnosisConfig,
+        record: &Record,
+        issue: &super::validity::SignalIssue,
+    ) -> Option<Diagnosis> {
+        let shaft = config
+            .shaft_speed_hz
+            .or(record.meta.shaft_speed_hz)
+            .unwrap_or(f64::NAN);
+        let time = TimeFeatures::compute(&record.samples).ok()?;
+        Some(Diagnosis {
+            fault: Fault::NoSignal,
+            confidence: 1.0,
+            severity: Severity {
+                level: "none",
+                peak_db_above_floor: 0.0,
+                kurtosis: time.kurtosis,
+            },
+            evidence: Vec::new(),
+            shaft_speed_hz: shaft,
+            fault_frequencies: config.bearing.fault_frequencies(shaft),
+            time,
+            method: match issue {
+                super::validity::SignalIssue::Dead { .. } => NO_SIGNAL_DEAD,
+                super::validity::SignalIssue::Clipped { .. } => NO_SIGNAL_CLIPPED,
+            },
+        })
+    }
+}
+
+const NO_SIGNAL_DEAD: &str = "not analysed: no signal (a constant or a few stuck values: a dead sensor or a disconnected channel)";
+const NO_SIGNAL_CLIPPED: &str = "not analysed: the signal is clipped (samples piled on its extremes: the sensor or the DAQ's range saturates)";
 
 const METHOD: &str = "squared envelope spectrum after cepstral pre-whitening, full band and fast-kurtogram band (Smith & Randall 2015 methods 2 and 1); Rayleigh floor threshold at 1e-3 false alarm per line";
 

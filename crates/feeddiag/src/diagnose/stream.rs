@@ -39,6 +39,16 @@
 //! how well the windows agree, not how far the estimator's own per-window interval
 //! reaches (that stays in each window's estimate).
 //!
+//! # Validity
+//! Before an estimator sees a window, [`super::validity::check_signal`] looks at its
+//! samples: a dead sensor (a constant, a few stuck values) or a clipped one makes the
+//! window a `no_signal` window (its report's `validity` says why, its class in the running
+//! estimate is `no_signal`, with confidence 1), whatever the estimator would have said.
+//! When the diagnoser is planned, [`WindowEstimator::check_plan`] is asked whether the
+//! windows can resolve what the estimator looks for (the bearing diagnosis: fault
+//! frequencies below Nyquist and at least [`super::validity::MIN_PERIODS`] periods in a
+//! window); if not, the diagnoser is not built ([`StreamError::Unresolvable`]).
+//!
 //! # Plugging in an estimator
 //! [`WindowEstimator`] is the per-window step: [`BearingEstimator`] (the library-free
 //! envelope diagnosis of [`super::bearing`]) is the first; a signature-library matcher
@@ -47,6 +57,7 @@
 use serde::Serialize;
 
 use super::bearing::{BearingDiagnoser, Diagnosis, DiagnosisConfig};
+use super::validity::{check_signal, PlanCheck, SignalIssue};
 use crate::features::{Analysis, FeatureError};
 use crate::record::{Record, RecordMeta};
 
@@ -98,6 +109,22 @@ pub trait WindowEstimator {
     fn combined(&self, independent_windows: f64) -> Option<Self::Estimate> {
         let _ = independent_windows;
         None
+    }
+
+    /// The estimate of a window that holds no usable signal (a dead or clipped sensor:
+    /// [`super::validity::check_signal`]), instead of estimating it; `None` (the default)
+    /// estimates it as usual. Either way the window's class in the running estimate is
+    /// `no_signal`.
+    fn no_signal(&mut self, window: &Record, issue: &SignalIssue) -> Option<Self::Estimate> {
+        let _ = (window, issue);
+        None
+    }
+
+    /// Whether windows of `len` samples of a stream with `meta` can resolve what this
+    /// estimator looks for ([`super::validity::check_resolution`]); default: they can.
+    fn check_plan(&self, len: usize, meta: &RecordMeta) -> PlanCheck {
+        let _ = (len, meta);
+        PlanCheck::default()
     }
 }
 
@@ -181,6 +208,13 @@ pub enum StreamError {
     /// The stream ended without a sample.
     #[error("the stream has no samples (expected at least one window)")]
     Empty,
+    /// The windows cannot resolve what the estimator looks for (fault frequencies beyond
+    /// Nyquist, or too few periods of them in a window).
+    #[error("{0}")]
+    Unresolvable(String),
+    /// The window's plans would take more memory than this machine allows.
+    #[error(transparent)]
+    TooLarge(#[from] crate::limits::OverBudget),
     /// Samples pushed after [`StreamingDiagnoser::finish`].
     #[error("samples pushed after the stream was finished")]
     Finished,
@@ -220,6 +254,10 @@ pub struct WindowReport<T> {
     /// ([`WindowEstimator::combined`]; absent when the estimator cannot combine).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub combined: Option<T>,
+    /// Why the window holds no usable signal, if it does not (its class is then
+    /// `no_signal`; see the module documentation).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validity: Option<SignalIssue>,
 }
 
 /// The running tally of one class.
@@ -330,6 +368,11 @@ pub struct StreamSummary<T> {
     /// Every window taken together ([`WindowEstimator::combined`]), if the estimator can
     /// combine them.
     pub combined: Option<T>,
+    /// Windows without a usable signal ([`WindowReport::validity`]).
+    pub no_signal_windows: u64,
+    /// What the plan cannot see (a fault series beyond Nyquist, ...), from
+    /// [`WindowEstimator::check_plan`].
+    pub notes: Vec<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -376,18 +419,32 @@ pub struct StreamingDiagnoser<E: WindowEstimator> {
     tallies: Vec<Tally<E::Estimate>>,
     finished: bool,
     short_window: bool,
+    no_signal_windows: u64,
+    notes: Vec<String>,
 }
 
+/// The class of a window without a usable signal.
+pub const NO_SIGNAL: &str = "no_signal";
+
 /// The library-free bearing diagnosis ([`BearingDiagnoser`]) as a [`WindowEstimator`].
+///
+/// Its plans for the full window are made when the first full window arrives, so that a
+/// stream shorter than its window (diagnosed whole at its end) never plans for the long
+/// window: memory follows the stream, not the window asked for.
 #[derive(Debug)]
 pub struct BearingEstimator {
     config: DiagnosisConfig,
     sample_rate_hz: f64,
-    inner: BearingDiagnoser,
+    len: usize,
+    inner: Option<BearingDiagnoser>,
+    /// A minimal plan: the configuration checked at construction, and an analysis to
+    /// report before the first window.
+    probe: BearingDiagnoser,
 }
 
 impl BearingEstimator {
-    /// Plan for windows of `len` samples at `sample_rate_hz`.
+    /// Plan for windows of `len` samples at `sample_rate_hz` (the FFT plans themselves
+    /// on the first window).
     ///
     /// # Errors
     /// As [`BearingDiagnoser::new`].
@@ -396,18 +453,24 @@ impl BearingEstimator {
         sample_rate_hz: f64,
         len: usize,
     ) -> Result<Self, FeatureError> {
-        let inner = BearingDiagnoser::new(config.clone(), sample_rate_hz, len)?;
+        let min = crate::features::extractor::MIN_SPECTRAL_LEN;
+        if len < min {
+            return Err(FeatureError::TooShort { min, got: len });
+        }
+        let probe = BearingDiagnoser::new(config.clone(), sample_rate_hz, min)?;
         Ok(BearingEstimator {
             config,
             sample_rate_hz,
-            inner,
+            len,
+            inner: None,
+            probe,
         })
     }
 
     /// The analysis behind a spectrum of the last window (see
     /// [`BearingDiagnoser::analysis`]).
     pub fn analysis(&self, spectrum: &str) -> &Analysis {
-        self.inner.analysis(spectrum)
+        self.inner.as_ref().unwrap_or(&self.probe).analysis(spectrum)
     }
 }
 
@@ -425,11 +488,41 @@ impl WindowEstimator for BearingEstimator {
     type Error = FeatureError;
 
     fn estimate(&mut self, window: &Record) -> Result<Diagnosis, FeatureError> {
-        self.inner.diagnose(window)
+        let inner = match &mut self.inner {
+            Some(d) => d,
+            None => self.inner.insert(BearingDiagnoser::new(
+                self.config.clone(),
+                self.sample_rate_hz,
+                self.len,
+            )?),
+        };
+        inner.diagnose(window)
     }
 
     fn replan(&self, len: usize) -> Result<Self, FeatureError> {
         BearingEstimator::new(self.config.clone(), self.sample_rate_hz, len)
+    }
+
+    fn no_signal(&mut self, window: &Record, issue: &SignalIssue) -> Option<Diagnosis> {
+        Diagnosis::no_signal(&self.config, window, issue)
+    }
+
+    fn check_plan(&self, len: usize, meta: &RecordMeta) -> PlanCheck {
+        let Some(speed) = self.config.shaft_speed_hz.or(meta.shaft_speed_hz) else {
+            return PlanCheck::default();
+        };
+        if !(speed.is_finite() && speed > 0.0) {
+            return PlanCheck::default();
+        }
+        super::validity::check_resolution(
+            &self.config.bearing.fault_frequencies(speed),
+            &super::bearing::DECISION_SERIES,
+            self.sample_rate_hz,
+            len,
+            self.config.harmonics,
+            self.config.min_harmonics,
+            self.config.slip_tolerance,
+        )
     }
 }
 
@@ -447,6 +540,14 @@ impl StreamingDiagnoser<BearingEstimator> {
         diagnosis: DiagnosisConfig,
     ) -> Result<Self, StreamError> {
         let (w, _) = stream.lengths(meta.sample_rate_hz)?;
+        // Two extractors (the full band and the kurtogram band) at the window's length.
+        crate::limits::check_window(
+            &format!(
+                "windows of {} s ({w} samples at {} Hz, two analyses each)",
+                stream.window_s, meta.sample_rate_hz
+            ),
+            w.saturating_mul(2),
+        )?;
         let est = BearingEstimator::new(diagnosis, meta.sample_rate_hz, w).map_err(|e| {
             StreamError::Estimator {
                 window: 0,
@@ -467,6 +568,10 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
     /// [`StreamError::BadConfig`] for bad window settings or sample rate.
     pub fn new(meta: RecordMeta, stream: StreamConfig, estimator: E) -> Result<Self, StreamError> {
         let (window_len, hop) = stream.lengths(meta.sample_rate_hz)?;
+        let plan = estimator.check_plan(window_len, &meta);
+        if let Some(why) = plan.unresolvable {
+            return Err(StreamError::Unresolvable(why));
+        }
         let mut wmeta = meta;
         wmeta.warnings.clear();
         let start_time_s = wmeta.start_time_s;
@@ -476,14 +581,18 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             hop,
             sample_rate_hz: wmeta.sample_rate_hz,
             start_time_s,
-            ring: vec![0.0; window_len],
-            window: Record::new(vec![0.0; window_len], wmeta),
+            // Both grow with the samples up to one window: a short stream never holds
+            // a long window's worth.
+            ring: Vec::new(),
+            window: Record::new(Vec::new(), wmeta),
             total: 0,
             next_start: 0,
             windows: 0,
             tallies: Vec::new(),
             finished: false,
             short_window: false,
+            no_signal_windows: 0,
+            notes: plan.notes,
         })
     }
 
@@ -550,8 +659,13 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
                         value: v,
                     });
                 }
-                let pos = (self.total % w) as usize;
-                self.ring[pos] = v;
+                if self.ring.len() < self.window_len {
+                    // Until the ring is full, sample i goes to ring[i].
+                    self.ring.push(v);
+                } else {
+                    let pos = (self.total % w) as usize;
+                    self.ring[pos] = v;
+                }
                 self.total += 1;
             }
             rest = after;
@@ -565,7 +679,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
 
     /// Estimate the window of `len` samples from `start` (all in the ring).
     fn emit(&mut self, start: u64, len: usize) -> Result<WindowReport<E::Estimate>, StreamError> {
-        let w = self.window_len;
+        let w = self.ring.len().max(1);
         let s = (start % w as u64) as usize;
         let samples = &mut self.window.samples;
         samples.resize(len, 0.0);
@@ -575,21 +689,32 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         samples[first..].copy_from_slice(&self.ring[..len - first]);
         let start_time_s = self.start_time_s + start as f64 / self.sample_rate_hz;
         self.window.meta.start_time_s = start_time_s;
-        let estimate =
-            self.estimator
+        let validity = check_signal(&self.window.samples);
+        let given = match &validity {
+            Some(issue) => self.estimator.no_signal(&self.window, issue),
+            None => None,
+        };
+        let estimate = match given {
+            Some(e) => e,
+            None => self
+                .estimator
                 .estimate(&self.window)
                 .map_err(|e| StreamError::Estimator {
                     window: self.windows,
                     start_sample: start,
                     end_sample: start + len as u64,
                     source: Box::new(e),
-                })?;
-        let class = estimate.class().to_string();
-        let c = estimate.confidence();
-        let c = if c.is_finite() {
-            c.clamp(0.0, 1.0)
+                })?,
+        };
+        let (class, c) = if validity.is_some() {
+            self.no_signal_windows += 1;
+            (NO_SIGNAL.to_string(), 1.0)
         } else {
-            0.0
+            let c = estimate.confidence();
+            (
+                estimate.class().to_string(),
+                if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 },
+            )
         };
         self.windows += 1;
         let idx = match self.tallies.iter().position(|t| t.class == class) {
@@ -609,7 +734,12 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         let t = &mut self.tallies[idx];
         t.windows += 1;
         t.score += c;
-        for (name, x) in estimate.quantities() {
+        let quantities = if validity.is_some() {
+            Vec::new()
+        } else {
+            estimate.quantities()
+        };
+        for (name, x) in quantities {
             if !x.is_finite() {
                 continue;
             }
@@ -637,6 +767,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             estimate,
             running: self.running(),
             combined: self.estimator.combined(self.independent_windows()),
+            validity,
         };
         if is_best {
             let t = &mut self.tallies[idx];
@@ -674,6 +805,14 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
                 end_sample: self.total,
                 source: Box::new(e),
             })?;
+        let mut meta = self.window.meta.clone();
+        meta.start_time_s = self.start_time_s;
+        if let Some(why) = est.check_plan(len, &meta).unresolvable {
+            return Err(StreamError::Unresolvable(format!(
+                "the stream ended after {len} samples, before its first window of {}: {why}",
+                self.window_len
+            )));
+        }
         // The stream is over: the short plan replaces the full one, so that `estimator()`
         // reports the analysis of this last window.
         self.estimator = est;
@@ -768,7 +907,14 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             running,
             representative,
             combined: self.estimator.combined(self.independent_windows()),
+            no_signal_windows: self.no_signal_windows,
+            notes: self.notes.clone(),
         }
+    }
+
+    /// What the plan cannot see ([`WindowEstimator::check_plan`]'s notes).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
     }
 }
 
