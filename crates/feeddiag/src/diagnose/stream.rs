@@ -470,7 +470,10 @@ impl BearingEstimator {
     /// The analysis behind a spectrum of the last window (see
     /// [`BearingDiagnoser::analysis`]).
     pub fn analysis(&self, spectrum: &str) -> &Analysis {
-        self.inner.as_ref().unwrap_or(&self.probe).analysis(spectrum)
+        self.inner
+            .as_ref()
+            .unwrap_or(&self.probe)
+            .analysis(spectrum)
     }
 }
 
@@ -490,11 +493,23 @@ impl WindowEstimator for BearingEstimator {
     fn estimate(&mut self, window: &Record) -> Result<Diagnosis, FeatureError> {
         let inner = match &mut self.inner {
             Some(d) => d,
-            None => self.inner.insert(BearingDiagnoser::new(
-                self.config.clone(),
-                self.sample_rate_hz,
-                self.len,
-            )?),
+            None => {
+                // Two extractors (the full band and the kurtogram band) at this length.
+                crate::limits::check_window(
+                    &format!(
+                        "windows of {} samples at {} Hz ({} s, two analyses each)",
+                        self.len,
+                        self.sample_rate_hz,
+                        self.len as f64 / self.sample_rate_hz
+                    ),
+                    self.len.saturating_mul(2),
+                )?;
+                self.inner.insert(BearingDiagnoser::new(
+                    self.config.clone(),
+                    self.sample_rate_hz,
+                    self.len,
+                )?)
+            }
         };
         inner.diagnose(window)
     }
@@ -540,14 +555,6 @@ impl StreamingDiagnoser<BearingEstimator> {
         diagnosis: DiagnosisConfig,
     ) -> Result<Self, StreamError> {
         let (w, _) = stream.lengths(meta.sample_rate_hz)?;
-        // Two extractors (the full band and the kurtogram band) at the window's length.
-        crate::limits::check_window(
-            &format!(
-                "windows of {} s ({w} samples at {} Hz, two analyses each)",
-                stream.window_s, meta.sample_rate_hz
-            ),
-            w.saturating_mul(2),
-        )?;
         let est = BearingEstimator::new(diagnosis, meta.sample_rate_hz, w).map_err(|e| {
             StreamError::Estimator {
                 window: 0,
@@ -568,6 +575,14 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
     /// [`StreamError::BadConfig`] for bad window settings or sample rate.
     pub fn new(meta: RecordMeta, stream: StreamConfig, estimator: E) -> Result<Self, StreamError> {
         let (window_len, hop) = stream.lengths(meta.sample_rate_hz)?;
+        // The ring and the window record, once the stream has a window's worth.
+        crate::limits::budget().check(
+            format!(
+                "windows of {} s ({window_len} samples at {} Hz)",
+                stream.window_s, meta.sample_rate_hz
+            ),
+            window_len as f64 * 16.0,
+        )?;
         let plan = estimator.check_plan(window_len, &meta);
         if let Some(why) = plan.unresolvable {
             return Err(StreamError::Unresolvable(why));
@@ -713,7 +728,11 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             let c = estimate.confidence();
             (
                 estimate.class().to_string(),
-                if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 },
+                if c.is_finite() {
+                    c.clamp(0.0, 1.0)
+                } else {
+                    0.0
+                },
             )
         };
         self.windows += 1;

@@ -165,51 +165,96 @@ pub fn check_resolution(
     let window_s = window_len as f64 / sample_rate_hz;
     let nyquist = sample_rate_hz / 2.0;
     let df = 1.0 / window_s;
-    let mut out = PlanCheck::default();
-    let mut problems = Vec::new();
+    let need = min_harmonics.clamp(1, harmonics.max(1));
+    // Series above Nyquist (too few harmonics below it), and series too slow for the
+    // window (too few periods in it).
+    let mut high: Vec<String> = Vec::new();
+    let mut slow: Vec<(String, f64)> = Vec::new();
     let mut ok = 0;
     for &s in series {
         let base = s.base_hz(faults);
-        let periods = base * window_s;
-        // Harmonics whose search band and a floor beyond it lie below Nyquist.
+        let name = format!("{} {}", label(s), hz(base));
+        // Harmonics whose search band, and a floor beyond it, lie below Nyquist.
         let usable = (1..=harmonics)
             .filter(|&k| f64::from(k) * base * (1.0 + slip) + 4.0 * df < nyquist)
             .count() as u32;
-        let why = if !(base.is_finite() && base > 0.0) {
-            Some(format!("{} is {base} Hz", s.key()))
-        } else if usable < min_harmonics.min(harmonics) {
-            Some(format!(
-                "{} {base:.4} Hz: {usable} of its first {harmonics} harmonics lie below the Nyquist frequency {nyquist} Hz (a verdict needs {})",
-                s.key(),
-                min_harmonics.min(harmonics)
-            ))
+        let periods = base * window_s;
+        if !(base.is_finite() && base > 0.0) || usable < need {
+            high.push(name);
         } else if periods < MIN_PERIODS {
-            Some(format!(
-                "{} {base:.4} Hz: a window of {window_s} s holds {periods:.2} of its periods, its envelope spectrum's bins are {df:.4} Hz apart (at least {MIN_PERIODS} periods, {:.4} s, are needed)",
-                s.key(),
-                MIN_PERIODS / base
-            ))
+            slow.push((name, periods));
         } else {
-            None
-        };
-        match why {
-            Some(w) => problems.push(w),
-            None => ok += 1,
+            ok += 1;
         }
     }
+    let high_text = (!high.is_empty()).then(|| {
+        format!(
+            "{} {} fewer than {need} harmonic{} below the Nyquist frequency {nyquist} Hz",
+            join(&high),
+            if high.len() == 1 { "has" } else { "have" },
+            if need == 1 { "" } else { "s" }
+        )
+    });
+    let slow_text = (!slow.is_empty()).then(|| {
+        let slowest = slow
+            .iter()
+            .map(|(_, p)| p / window_s)
+            .fold(f64::INFINITY, f64::min);
+        format!(
+            "a window of {window_s} s holds {} (at least {MIN_PERIODS} periods, a window of {:.4} s, are needed)",
+            join(
+                &slow
+                    .iter()
+                    .map(|(n, p)| format!("{p:.2} periods of {n}"))
+                    .collect::<Vec<_>>()
+            ),
+            MIN_PERIODS / slowest
+        )
+    });
+    let reasons: Vec<String> = [high_text, slow_text].into_iter().flatten().collect();
+    let mut out = PlanCheck::default();
     if ok == 0 {
         out.unresolvable = Some(format!(
-            "the fault frequencies cannot be resolved at a shaft speed of {} Hz, {sample_rate_hz} Hz sampling and {window_len}-sample windows: {} (is the speed right? is the window long enough?)",
-            faults.shaft_hz,
-            problems.join("; ")
+            "nothing can be diagnosed at a shaft speed of {} with {sample_rate_hz} Hz sampling and windows of {window_s} s: {} (is the speed right? is the window long enough?)",
+            hz(faults.shaft_hz),
+            reasons.join("; ")
         ));
     } else {
-        out.notes = problems
+        out.notes = reasons
             .into_iter()
-            .map(|p| format!("not diagnosable: {p}"))
+            .map(|r| format!("not diagnosable: {r}"))
             .collect();
     }
     out
+}
+
+/// A series' name as people write it.
+fn label(s: FaultSeries) -> &'static str {
+    match s {
+        FaultSeries::Bpfo => "BPFO",
+        FaultSeries::Bpfi => "BPFI",
+        FaultSeries::TwoBsf => "2×BSF",
+        FaultSeries::Bsf => "BSF",
+        FaultSeries::Ftf => "FTF",
+    }
+}
+
+/// A frequency with four significant digits.
+fn hz(f: f64) -> String {
+    if f.is_finite() && f.abs() >= 1e5 {
+        format!("{f:.3e} Hz")
+    } else {
+        format!("{f:.4} Hz")
+    }
+}
+
+/// `a`, `a and b`, `a, b and c`.
+fn join(items: &[String]) -> String {
+    match items {
+        [] => String::new(),
+        [a] => a.clone(),
+        [init @ .., last] => format!("{} and {last}", init.join(", ")),
+    }
 }
 
 #[cfg(test)]
@@ -271,14 +316,21 @@ mod tests {
         assert_eq!(c, PlanCheck::default());
         // --rpm 1e12: far beyond Nyquist.
         let c = at(1e12 / 60.0, 12_000.0, 12_000);
-        assert!(c.unresolvable.as_deref().unwrap().contains("Nyquist"), "{c:?}");
+        assert!(
+            c.unresolvable.as_deref().unwrap().contains("Nyquist"),
+            "{c:?}"
+        );
         // --window 0.01: BPFO 107 Hz holds one period.
         let c = at(29.95, 12_000.0, 120);
-        assert!(c.unresolvable.as_deref().unwrap().contains("periods"), "{c:?}");
+        let why = c.unresolvable.unwrap();
+        assert!(
+            why.contains("1.07 periods of BPFO") && why.contains("0.0931 s"),
+            "{why}"
+        );
         // 2 kHz sampling at 1797 rpm: BPFI's third harmonic (487 Hz) is fine, but at
         // 6000 rpm BPFI (541 Hz) keeps only its fundamental below 1 kHz: a note.
         let c = at(100.0, 2_000.0, 2_000);
         assert!(c.unresolvable.is_none());
-        assert!(c.notes.iter().any(|n| n.contains("bpfi")), "{c:?}");
+        assert!(c.notes.iter().any(|n| n.contains("BPFI")), "{c:?}");
     }
 }

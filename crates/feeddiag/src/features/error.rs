@@ -16,6 +16,10 @@ pub enum FeatureError {
         /// Its value.
         value: f64,
     },
+    /// The window's plans would take more memory than this machine allows
+    /// ([`crate::limits`]).
+    #[error(transparent)]
+    TooLarge(#[from] crate::limits::OverBudget),
     /// A window too short for the spectral features.
     #[error("{got} samples (expected at least {min} for spectral features)")]
     TooShort {

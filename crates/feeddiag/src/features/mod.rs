@@ -9,6 +9,7 @@ mod error;
 pub mod extractor;
 pub mod orders;
 pub mod series;
+pub mod source;
 pub mod time;
 pub mod vector;
 

@@ -199,7 +199,7 @@ pub enum MatchError {
         high: f64,
     },
     /// The record is of another quantity than the library's.
-    #[error("the record is {got:?} but the library holds {library:?}")]
+    #[error("the record is {} but the library holds {}", got.name(), library.name())]
     Quantity {
         /// The record's.
         got: Quantity,
@@ -709,6 +709,30 @@ impl WindowEstimator for Matcher {
             rms,
         };
         om.estimate(&self.grid, &self.config, &query, &r.op).ok()
+    }
+
+    /// A window without a usable signal (a dead or clipped sensor) is not matched, nor
+    /// added to the windows taken together: its estimate is "no match", at quality 0
+    /// (the streaming diagnoser gives it the class `no_signal`).
+    fn no_signal(
+        &mut self,
+        _window: &Record,
+        _issue: &super::validity::SignalIssue,
+    ) -> Option<Estimate> {
+        Some(Estimate {
+            defect: false,
+            shape: "none",
+            shape_share: 0.0,
+            healthy_share: 0.0,
+            length_mm: Interval::NONE,
+            depth_mm: DepthInterval::NONE,
+            match_quality: 0.0,
+            no_match: true,
+            best_distance: f64::NAN,
+            band_size: 0,
+            nearest: Vec::new(),
+            statistic: None,
+        })
     }
 
     /// The library's entries are windows of one length: a stream shorter than that
