@@ -318,12 +318,12 @@ impl SolverArgs {
     /// # Errors
     /// An unknown method or output quantity.
     pub fn spec(&self) -> anyhow::Result<SimulationSpec> {
-        for (flag, v, unit) in [
-            ("--duration", self.duration, "s"),
-            ("--fs", self.fs_hz, "Hz"),
+        for (flag, v, what) in [
+            ("--duration", self.duration, "duration > 0 s"),
+            ("--fs", self.fs_hz, "sample rate > 0 Hz"),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                bail!("{flag} {v}: expected a finite value > 0 {unit}");
+                bail!("{flag} {v}: expected a finite {what}");
             }
         }
         if !(self.settle.is_finite() && self.settle >= 0.0) {

@@ -42,8 +42,10 @@
 //! # Validity
 //! Before an estimator sees a window, [`super::validity::check_signal`] looks at its
 //! samples: a dead sensor (a constant, a few stuck values) or a clipped one makes the
-//! window a `no_signal` window (its report's `validity` says why, its class in the running
-//! estimate is `no_signal`, with confidence 1), whatever the estimator would have said.
+//! window a `no_signal` window for the estimators that say what that is
+//! ([`WindowEstimator::no_signal`]: the bearing diagnosis and the library matcher): its
+//! report's `validity` says why, its class in the running estimate is `no_signal`, with
+//! confidence 1, and the estimator does not analyse it.
 //! When the diagnoser is planned, [`WindowEstimator::check_plan`] is asked whether the
 //! windows can resolve what the estimator looks for (the bearing diagnosis: fault
 //! frequencies below Nyquist and at least [`super::validity::MIN_PERIODS`] periods in a
@@ -112,9 +114,9 @@ pub trait WindowEstimator {
     }
 
     /// The estimate of a window that holds no usable signal (a dead or clipped sensor:
-    /// [`super::validity::check_signal`]), instead of estimating it; `None` (the default)
-    /// estimates it as usual. Either way the window's class in the running estimate is
-    /// `no_signal`.
+    /// [`super::validity::check_signal`]), instead of estimating it: the window's class in
+    /// the running estimate is then `no_signal`. `None` (the default: an estimator that
+    /// takes any window as it is) estimates it as usual, with its own class.
     fn no_signal(&mut self, window: &Record, issue: &SignalIssue) -> Option<Self::Estimate> {
         let _ = (window, issue);
         None
@@ -704,11 +706,15 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         samples[first..].copy_from_slice(&self.ring[..len - first]);
         let start_time_s = self.start_time_s + start as f64 / self.sample_rate_hz;
         self.window.meta.start_time_s = start_time_s;
-        let validity = check_signal(&self.window.samples);
+        // A window without a usable signal, for an estimator that says what that is.
+        let mut validity = check_signal(&self.window.samples);
         let given = match &validity {
             Some(issue) => self.estimator.no_signal(&self.window, issue),
             None => None,
         };
+        if given.is_none() {
+            validity = None;
+        }
         let estimate = match given {
             Some(e) => e,
             None => self

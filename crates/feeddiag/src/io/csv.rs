@@ -397,7 +397,8 @@ impl<R: BufRead> CsvSource<R> {
             // is one message (at the start), not one per row.
             let dt = self.time_step.unwrap_or(1.0 / self.meta.sample_rate_hz);
             let step = t - prev;
-            if (step - dt).abs() > (0.01 * dt).max(2.0 * self.time_quantum) {
+            // A step between two numbers written to a resolution q is off by up to q.
+            if (step - dt).abs() > (0.01 * dt).max(self.time_quantum.min(0.5 * dt)) {
                 if self.step_warnings < MAX_STEP_WARNINGS {
                     self.warnings.push(format!(
                         "line {}: time step {step} s, expected {dt} s (gap, overlap or jitter; \
