@@ -24,7 +24,7 @@ pub enum Quantity {
 }
 
 impl Quantity {
-    /// The name as the command line and the files spell it (`displacement`, ...).
+    /// The quantity's name as the command line and the files spell it.
     pub fn name(self) -> &'static str {
         match self {
             Quantity::Displacement => "displacement",
@@ -40,6 +40,12 @@ impl Quantity {
             Quantity::Velocity => Units::MetrePerSecond,
             Quantity::Acceleration => Units::MetrePerSecondSquared,
         }
+    }
+}
+
+impl std::fmt::Display for Quantity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
