@@ -36,6 +36,7 @@ pub struct Args {
 /// # Errors
 /// Unreadable input or unwritable output (exit status 2).
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    args.input.check()?;
     super::paths::refuse_same(&args.output, &args.input.file, "OUT", "IN")?;
     if feeddiag::io::Format::from_extension(&args.output)
         .filter(|f| *f != feeddiag::io::Format::Mat)

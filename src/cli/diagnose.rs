@@ -135,7 +135,17 @@ fn run_stream<W: std::io::Write>(
 /// # Errors
 /// Bad flags or an unreadable or unfit file (exit 2); an internal failure (exit 3).
 pub fn run(args: &Args) -> Result<()> {
+    args.input.check()?;
+    if let Some(out) = &args.mcap_out {
+        super::paths::refuse_same(out, &args.input.file, "--mcap-out", "FILE")?;
+    }
+    if let Some(p) = &args.plot {
+        super::paths::refuse_same(p, &args.input.file, "--plot", "FILE")?;
+    }
     if let Some(lib) = &args.library {
+        if args.bearing.bearing.is_some() || args.bearing.balls.is_some() {
+            bail!("--bearing/--balls: the library diagnosis uses the library's machine and its support bearing; drop them (or drop --library for the envelope diagnosis of that bearing)");
+        }
         return run_library(args, lib);
     }
     let Some((bearing_name, geometry)) = args.bearing.resolve()? else {
@@ -169,6 +179,13 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let meta = src.meta().clone();
     let mut diag = make_diagnoser(geometry, speed, src.as_ref(), &args.window)?;
+    // What the run noticed besides the reader: a speed that overrides the file's, what
+    // the windows cannot resolve.
+    let mut notes: Vec<String> = Vec::new();
+    notes.extend(feeddiag::diagnose::session::speed_override_warning(
+        speed, &meta,
+    ));
+    notes.extend(diag.notes().iter().cloned());
     // The per-window JSON is kept only for --json (a day of 1 s windows is 170 000 of them).
     let mut windows: Vec<serde_json::Value> = Vec::new();
     let keep = args.json;
@@ -294,6 +311,7 @@ pub fn run(args: &Args) -> Result<()> {
 
     let mut warnings = meta.warnings.clone();
     warnings.extend(src.warnings().iter().cloned());
+    warnings.extend(notes);
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
@@ -311,6 +329,9 @@ pub fn run(args: &Args) -> Result<()> {
         serde_json::to_writer(&mut out, &doc)?;
         writeln!(out)?;
     } else {
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
         writeln!(
             out,
             "{}: {} (confidence {:.2}; {} windows of {} samples; severity {} in window {})",
@@ -322,6 +343,15 @@ pub fn run(args: &Args) -> Result<()> {
             d.severity.level,
             rep.window
         )?;
+        if let Some(issue) = &rep.validity {
+            writeln!(
+                out,
+                "  {} ({} of {} windows)",
+                issue.describe(),
+                summary.no_signal_windows,
+                summary.running.windows
+            )?;
+        }
         for e in d
             .evidence
             .iter()
@@ -401,6 +431,7 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
     put(reports);
     let summary = diag.summary();
     warnings.extend(src.warnings().iter().cloned());
+    warnings.extend(summary.notes.iter().cloned());
     let Some((e, basis)) = documents::library_verdict(&summary) else {
         return Err(super::Internal("a finished stream without a window".into()).into());
     };
@@ -420,7 +451,19 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         serde_json::to_writer(&mut out, &doc)?;
         writeln!(out)?;
     } else {
-        let what = if e.no_match {
+        let no_signal = summary
+            .representative
+            .as_ref()
+            .and_then(|r| r.validity.as_ref())
+            .filter(|_| documents::no_signal_verdict(&summary));
+        let what = if let Some(issue) = no_signal {
+            format!(
+                "no_signal: {} ({} of {} windows)",
+                issue.describe(),
+                summary.no_signal_windows,
+                summary.running.windows
+            )
+        } else if e.no_match {
             "no good match in the library".to_string()
         } else if e.defect {
             format!(

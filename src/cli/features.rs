@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::input::InputArgs;
 use feeddiag::documents;
-use feeddiag::features::{BandChoice, FeatureConfig, FeatureError, FeatureExtractor};
-use feeddiag::io::read_record;
+use feeddiag::features::{BandChoice, FeatureConfig, FeatureError};
+use feeddiag::io::open_file_source;
 use feeddiag::signal::SignalError;
 
 /// Features of one file: time features in the record's units, the kurtogram band, and
@@ -40,6 +40,19 @@ pub struct Args {
     /// Print one JSON document.
     #[arg(long)]
     pub json: bool,
+    /// Analyse windows of this length, s, and report the spectral features' means over
+    /// them [default: the record whole up to 524288 samples, else windows of 262144
+    /// samples]; the time features are always the whole record's.
+    #[arg(long = "window", value_name = "S", allow_negative_numbers = true)]
+    pub window_s: Option<f64>,
+    /// Hop between windows, s [default: half the window] (with --window).
+    #[arg(
+        long = "hop",
+        value_name = "S",
+        requires = "window_s",
+        allow_negative_numbers = true
+    )]
+    pub hop_s: Option<f64>,
 }
 
 /// Parse `--band`.
@@ -74,17 +87,36 @@ pub(crate) fn classify(e: FeatureError) -> anyhow::Error {
 /// # Errors
 /// Bad flags or an unreadable or unfit file (exit 2); an internal failure (exit 3).
 pub fn run(args: &Args) -> Result<()> {
+    use feeddiag::features::source::{features_of_source, SourceError, SourceOptions};
     let bearing = args.bearing.resolve()?;
     let speed = args.speed.shaft_hz()?;
     let band = parse_band(&args.band)?;
     let path = &args.input.file;
-    let record = read_record(path, &args.input.read_options())?;
-    if bearing.is_some() && speed.or(record.meta.shaft_speed_hz).is_none() {
+    args.input.check()?;
+    let ctx = || format!("'{}'", path.display());
+    let opts = args.input.read_options();
+    let src = open_file_source(path, &opts)?;
+    let meta = src.meta().clone();
+    if bearing.is_some() && speed.or(meta.shaft_speed_hz).is_none() {
         anyhow::bail!(
             "'{}': the file carries no shaft speed (expected --rpm R or --speed W with --bearing)",
             path.display()
         );
     }
+    let window = match args.window_s {
+        None => None,
+        Some(w) => {
+            let hop = args.hop_s.unwrap_or(w / 2.0);
+            for (flag, v) in [("--window", w), ("--hop", hop)] {
+                if !(v.is_finite() && v > 0.0) {
+                    anyhow::bail!("{flag} {v}: expected a finite length > 0 s");
+                }
+            }
+            let fs = meta.sample_rate_hz;
+            let samples = |s: f64| (s * fs).round().min(usize::MAX as f64) as usize;
+            Some((samples(w), samples(hop).max(1)))
+        }
+    };
     let config = FeatureConfig {
         bearing: bearing.as_ref().map(|b| b.1),
         shaft_speed_hz: speed,
@@ -93,23 +125,42 @@ pub fn run(args: &Args) -> Result<()> {
         prewhiten: args.prewhiten,
         ..FeatureConfig::default()
     };
-    let mut ex = FeatureExtractor::for_record(config, &record)
-        .map_err(classify)
-        .with_context(|| format!("'{}'", path.display()))?;
-    let features = ex
-        .extract(&record)
-        .map_err(classify)
-        .with_context(|| format!("'{}'", path.display()))?;
-    let a = ex.last_analysis();
+    let source_opts = SourceOptions {
+        config,
+        window,
+        spectra: args.spectra,
+    };
+    let mut open = || open_file_source(path, &opts);
+    let mut sf = features_of_source(Some(src), &mut open, &source_opts)
+        .map_err(|e| match e {
+            SourceError::Features(f) => classify(f),
+            SourceError::Read(r) => r.into(),
+            other => other.into(),
+        })
+        .with_context(ctx)?;
+    if bearing.is_some() {
+        if let Some(w) = feeddiag::diagnose::session::speed_override_warning(speed, &meta) {
+            sf.meta.warnings.push(w);
+        }
+    }
 
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if !args.json {
-        for (name, value, unit) in features.iter() {
+        for w in &sf.meta.warnings {
+            eprintln!("warning: {w}");
+        }
+        for (name, value, unit) in sf.features.iter() {
             match value {
                 Some(v) => writeln!(out, "{name:<24} {v:>14.6} {unit}")?,
                 None => writeln!(out, "{name:<24} {:>14} {unit}", "-")?,
             }
+        }
+        if let Some(w) = &sf.windows {
+            eprintln!(
+                "note: {} windows of {} samples every {}: the spectral features are their means, the time features the whole record's",
+                w.windows, w.window_samples, w.hop_samples
+            );
         }
         return Ok(());
     }
@@ -119,7 +170,7 @@ pub fn run(args: &Args) -> Result<()> {
         bearing: bearing.as_ref().map(|b| b.0.as_str()),
         spectra: args.spectra,
     };
-    let doc = documents::features(&ctx, &record, &features, a)?;
+    let doc = documents::source_features(&ctx, &sf)?;
     serde_json::to_writer(&mut out, &doc)?;
     writeln!(out)?;
     Ok(())

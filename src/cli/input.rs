@@ -38,6 +38,27 @@ pub fn positive_hz(s: &str) -> Result<f64, String> {
 }
 
 impl InputArgs {
+    /// Refuse flags that do not apply to the file's format (`--topic`, `--field`: MCAP
+    /// only).
+    ///
+    /// # Errors
+    /// A flag of another format, naming it and the file.
+    pub fn check(&self) -> anyhow::Result<()> {
+        use feeddiag::io::Format;
+        let format = Format::from_extension(&self.file);
+        if format.is_some() && format != Some(Format::Mcap) {
+            for (flag, v) in [("--topic", &self.topic), ("--field", &self.field)] {
+                if let Some(v) = v {
+                    anyhow::bail!(
+                        "{flag} {v}: applies to MCAP files; '{}' is not one (--channel picks its channel)",
+                        self.file.display()
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The library's read options for these flags.
     pub fn read_options(&self) -> ReadOptions {
         ReadOptions {

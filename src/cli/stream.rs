@@ -50,7 +50,7 @@ pub struct Args {
     #[command(flatten)]
     pub speed: SpeedArgs,
     /// Sample rate, Hz (needed for f32le; CSV and MCAP may carry it).
-    #[arg(long = "fs")]
+    #[arg(long = "fs", allow_negative_numbers = true, value_parser = super::input::positive_hz)]
     pub fs_hz: Option<f64>,
     /// Stream format: f32le (raw little-endian f32), csv, mcap.
     #[arg(long, default_value = "f32le", value_parser = parse_format)]
@@ -90,10 +90,15 @@ pub struct Args {
 #[derive(Debug, Clone, clap::Args)]
 pub struct WindowArgs {
     /// Analysis window, s.
-    #[arg(long = "window", value_name = "S", default_value_t = 1.0)]
+    #[arg(
+        long = "window",
+        value_name = "S",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
     pub window_s: f64,
     /// Hop between windows, s (default: half the window).
-    #[arg(long = "hop", value_name = "S")]
+    #[arg(long = "hop", value_name = "S", allow_negative_numbers = true)]
     pub hop_s: Option<f64>,
 }
 
@@ -158,6 +163,23 @@ pub(crate) fn make_diagnoser(
 /// Bad flags or a malformed stream (exit 2, after the windows before the damage and a
 /// summary line marked `"complete": false`); an internal failure (exit 3).
 pub fn run(args: &Args) -> Result<()> {
+    // Flags of another format or mode are refused, not ignored.
+    let mcap_only = [("--topic", &args.topic), ("--field", &args.field)];
+    if args.format != StreamFormat::Mcap {
+        for (flag, v) in mcap_only {
+            if let Some(v) = v {
+                bail!("{flag} {v}: applies to --format mcap");
+            }
+        }
+    }
+    if args.format == StreamFormat::F32Le {
+        if let Some(c) = &args.channel {
+            bail!("--channel {c}: raw f32le samples are one channel (--channel picks a CSV column or an MCAP channel)");
+        }
+    }
+    if args.library.is_some() && (args.bearing.bearing.is_some() || args.bearing.balls.is_some()) {
+        bail!("--bearing/--balls: the library diagnosis uses the library's machine and its support bearing; drop them (or drop --library)");
+    }
     let opts = ReadOptions {
         channel: args.channel.clone(),
         sample_rate_hz: args.fs_hz,
@@ -188,6 +210,7 @@ pub fn run(args: &Args) -> Result<()> {
             |s, src_warnings| {
                 let mut w = warnings.clone();
                 w.extend(src_warnings.iter().cloned());
+                w.extend(s.notes.iter().cloned());
                 documents::library_summary(s, meta.sample_rate_hz, &op, &w)
             },
         );
@@ -199,11 +222,21 @@ pub fn run(args: &Args) -> Result<()> {
     let mut src = open_stream(Box::new(std::io::stdin()), args.format, &opts, "stdin")?;
     let mut diag = make_diagnoser(geometry, speed, src.as_ref(), &args.window)?;
     let fs = src.meta().sample_rate_hz;
+    let mut notes: Vec<String> = Vec::new();
+    notes.extend(feeddiag::diagnose::session::speed_override_warning(
+        speed,
+        src.meta(),
+    ));
+    notes.extend(diag.notes().iter().cloned());
     pump(
         src.as_mut(),
         &mut diag,
         documents::bearing_window,
-        |s, w| documents::bearing_summary(s, fs, w),
+        |s, w| {
+            let mut all = w.to_vec();
+            all.extend(notes.iter().cloned());
+            documents::bearing_summary(s, fs, &all)
+        },
     )
 }
 
@@ -266,7 +299,7 @@ fn pump<E: WindowEstimator>(
     let mut last = summary(&diag.summary(), src.warnings());
     last["complete"] = json!(failure.is_none());
     if let Some(e) = &failure {
-        last["error"] = json!(format!("{e:#}"));
+        last["error"] = json!(super::error_text(e));
     }
     emit(&mut out, &last)?;
     match failure {

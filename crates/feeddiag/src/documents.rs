@@ -11,7 +11,10 @@ use serde_json::{json, Map, Value};
 
 use crate::diagnose::bearing::Diagnosis;
 use crate::diagnose::matcher::{Estimate, OperatingPoint};
-use crate::diagnose::stream::{RunningEstimate, StreamSummary, WindowEstimate, WindowReport};
+use crate::diagnose::stream::{
+    RunningEstimate, StreamSummary, WindowEstimate, WindowReport, NO_SIGNAL,
+};
+use crate::features::source::SourceFeatures;
 use crate::features::{Analysis, FeatureVector};
 use crate::record::{Record, RecordMeta};
 use crate::signal::window::WindowKind;
@@ -36,7 +39,7 @@ fn running(r: &RunningEstimate) -> Value {
 /// `windows`, an MCAP `/diagnosis` message.
 pub fn bearing_window(r: &WindowReport<Diagnosis>) -> Value {
     let d = &r.estimate;
-    json!({
+    let mut v = json!({
         "type": "window",
         "window": r.window,
         "start_sample": r.start_sample,
@@ -51,7 +54,19 @@ pub fn bearing_window(r: &WindowReport<Diagnosis>) -> Value {
         "kurtosis": d.time.kurtosis,
         "rms": d.time.rms,
         "running": running(&r.running),
-    })
+    });
+    add_validity(&mut v, r);
+    v
+}
+
+/// A window without a usable signal says why (`validity`: `kind`, the figures, and
+/// `reason` in words); other windows carry no such key.
+fn add_validity<T>(v: &mut Value, r: &WindowReport<T>) {
+    if let Some(issue) = &r.validity {
+        let mut x = serde_json::to_value(issue).unwrap_or(Value::Null);
+        x["reason"] = json!(issue.describe());
+        v["validity"] = x;
+    }
 }
 
 /// The summary line of a bearing-diagnosis stream (and `diagnose --json`'s `summary`).
@@ -75,6 +90,7 @@ pub fn bearing_summary(
         "share_interval": r.share_interval,
         "classes": r.classes,
         "representative_window": s.representative.as_ref().map(|w| w.window),
+        "no_signal_windows": s.no_signal_windows,
         "warnings": warnings,
     })
 }
@@ -131,7 +147,7 @@ pub fn bearing_diagnosis(
 /// One window matched against a library: a `stream --library` line, an entry of
 /// `diagnose --library --json`'s `windows`.
 pub fn library_window(r: &WindowReport<Estimate>) -> Value {
-    json!({
+    let mut v = json!({
         "type": "window",
         "window": r.window,
         "start_sample": r.start_sample,
@@ -141,7 +157,9 @@ pub fn library_window(r: &WindowReport<Estimate>) -> Value {
         "estimate": r.estimate,
         "running": r.running,
         "combined": r.combined,
-    })
+    });
+    add_validity(&mut v, r);
+    v
 }
 
 /// The summary line of `stream --library` (and `diagnose --library --json`'s `summary`):
@@ -172,6 +190,7 @@ pub fn library_summary(
         "representative_window": s.representative.as_ref().map(|w| w.window),
         "representative": s.representative.as_ref().map(|w| &w.estimate),
         "combined": s.combined,
+        "no_signal_windows": s.no_signal_windows,
         "warnings": warnings,
     })
 }
@@ -181,11 +200,23 @@ pub fn library_summary(
 /// basis (`"all windows combined"` or `"representative window"`). `None` for a stream
 /// without a window.
 pub fn library_verdict(s: &StreamSummary<Estimate>) -> Option<(&Estimate, &'static str)> {
+    // Most windows without a usable signal: the answer is theirs, not a match.
+    if no_signal_verdict(s) {
+        return s
+            .representative
+            .as_ref()
+            .map(|w| (&w.estimate, "no usable signal"));
+    }
     match (&s.combined, &s.representative) {
         (Some(c), _) => Some((c, "all windows combined")),
         (None, Some(rep)) => Some((&rep.estimate, "representative window")),
         (None, None) => None,
     }
+}
+
+/// Whether the windows' vote is `no_signal` (a dead or clipped sensor in most windows).
+pub fn no_signal_verdict<T: WindowEstimate>(s: &StreamSummary<T>) -> bool {
+    s.running.class.as_deref() == Some(NO_SIGNAL)
 }
 
 /// What the file-level library diagnosis rests on.
@@ -229,9 +260,9 @@ pub fn library_diagnosis(
         "nearest": e.nearest,
         "statistic": e.statistic,
         "estimate_basis": basis,
-        // The verdict of the estimate above (`healthy`, a shape or `no_match`); the
-        // windows' vote is in `summary`.
-        "verdict": e.class(),
+        // The verdict of the estimate above (`healthy`, a shape or `no_match`; or
+        // `no_signal` when most windows hold none); the windows' vote is in `summary`.
+        "verdict": if no_signal_verdict(summary) { NO_SIGNAL } else { e.class() },
         "confidence": e.confidence(),
         "representative_window": rep.window,
         "windows": windows,
@@ -287,13 +318,73 @@ pub fn features(
     features: &FeatureVector,
     a: &Analysis,
 ) -> Result<Value, serde_json::Error> {
+    let spectra = ctx.spectra.then(|| {
+        spectra(
+            &record.samples,
+            record.meta.sample_rate_hz,
+            &a.envelope_spectrum,
+            a.envelope_resolution_hz,
+        )
+    });
+    features_doc(ctx, &record.meta, record.len() as u64, features, a, spectra)
+}
+
+/// `features FILE --json` of a record of any length ([`crate::features::source`]): as
+/// [`features`], with `analysis` saying how the spectral features were obtained (`mode`
+/// `whole`, or `windows` with `window_samples`, `hop_samples`, `windows`,
+/// `unanalysed_tail_samples`: the spectral features are then the means over the windows,
+/// `envelope` and `kurtogram` the first window's, the spectra the windows' means).
+///
+/// # Errors
+/// Never in practice: a [`FeatureVector`] that does not serialise.
+pub fn source_features(
+    ctx: &FeaturesContext<'_>,
+    sf: &SourceFeatures,
+) -> Result<Value, serde_json::Error> {
+    let spectra = match (&sf.spectra, ctx.spectra) {
+        (Some(s), true) => Some(serde_json::to_value(s)?),
+        _ => None,
+    };
+    let mut doc = features_doc(
+        ctx,
+        &sf.meta,
+        sf.samples,
+        &sf.features,
+        &sf.analysis,
+        spectra,
+    )?;
+    doc["analysis"] = match &sf.windows {
+        None => json!({"mode": "whole", "windows": 1}),
+        Some(w) => json!({
+            "mode": "windows",
+            "window_samples": w.window_samples,
+            "hop_samples": w.hop_samples,
+            "windows": w.windows,
+            "unanalysed_tail_samples": w.unanalysed_tail_samples,
+            "spectral_features": "mean over the windows",
+        }),
+    };
+    Ok(doc)
+}
+
+fn features_doc(
+    ctx: &FeaturesContext<'_>,
+    meta: &RecordMeta,
+    samples: u64,
+    features: &FeatureVector,
+    a: &Analysis,
+    spectra: Option<Value>,
+) -> Result<Value, serde_json::Error> {
     let mut doc = Map::new();
     doc.insert("file".into(), json!(ctx.file));
-    doc.insert("channel".into(), json!(record.meta.channel));
-    doc.insert("units".into(), json!(record.meta.units.symbol()));
-    doc.insert("sample_rate_hz".into(), json!(record.meta.sample_rate_hz));
-    doc.insert("samples".into(), json!(record.len()));
-    doc.insert("duration_s".into(), json!(record.duration_s()));
+    doc.insert("channel".into(), json!(meta.channel));
+    doc.insert("units".into(), json!(meta.units.symbol()));
+    doc.insert("sample_rate_hz".into(), json!(meta.sample_rate_hz));
+    doc.insert("samples".into(), json!(samples));
+    doc.insert(
+        "duration_s".into(),
+        json!(samples as f64 / meta.sample_rate_hz),
+    );
     doc.insert("shaft_speed_hz".into(), json!(a.shaft_speed_hz));
     doc.insert("bearing".into(), json!(ctx.bearing));
     let mut units = Map::new();
@@ -315,17 +406,9 @@ pub fn features(
         }),
     );
     doc.insert("kurtogram".into(), json!(a.kurtogram));
-    doc.insert("warnings".into(), json!(record.meta.warnings));
-    if ctx.spectra {
-        doc.insert(
-            "spectra".into(),
-            spectra(
-                &record.samples,
-                record.meta.sample_rate_hz,
-                &a.envelope_spectrum,
-                a.envelope_resolution_hz,
-            ),
-        );
+    doc.insert("warnings".into(), json!(meta.warnings));
+    if let Some(sp) = spectra {
+        doc.insert("spectra".into(), sp);
     }
     Ok(Value::Object(doc))
 }
@@ -345,7 +428,8 @@ pub fn diagnosis_schema() -> Value {
             "samples": int,
             "start_time_s": num,
             "duration_s": num,
-            "fault": {"type": "string", "enum": ["healthy", "outer_race", "inner_race", "rolling_element"]},
+            "fault": {"type": "string", "enum": ["healthy", "outer_race", "inner_race", "rolling_element", "no_signal"]},
+            "validity": {"type": "object", "description": "present when the window holds no usable signal: kind (dead, clipped), reason"},
             "confidence": num,
             "severity": {"type": "object", "properties": {
                 "level": {"type": "string"}, "peak_db_above_floor": num, "kurtosis": num}},

@@ -285,6 +285,27 @@ pub fn library_session(
     })
 }
 
+/// The warning for a given shaft speed that contradicts the source's own (by more than
+/// 0.2 %: a tachometer's or a drive's error, not a different speed), naming both in rpm;
+/// the given speed is used.
+pub fn speed_override_warning(given_hz: Option<f64>, meta: &RecordMeta) -> Option<String> {
+    let (given, file) = (given_hz?, meta.shaft_speed_hz?);
+    if (given - file).abs() <= 0.002 * file.abs() {
+        return None;
+    }
+    Some(format!(
+        "'{}': the shaft speed given ({} rpm, {given} Hz) overrides the file's own ({} rpm, {file} Hz), {:+.1} %",
+        meta.source,
+        round_rpm(given * 60.0),
+        round_rpm(file * 60.0),
+        100.0 * (given / file - 1.0)
+    ))
+}
+
+fn round_rpm(rpm: f64) -> f64 {
+    (rpm * 100.0).round() / 100.0
+}
+
 /// Plan the library-free bearing diagnosis of a source with metadata `meta`: the shaft
 /// speed `shaft_speed_hz` if given, else the source's.
 ///

@@ -140,16 +140,21 @@ pub enum SourceError {
 /// Open a source (again): the closure [`features_of_source`] calls once or twice.
 pub type Opener<'a> = dyn FnMut() -> Result<Box<dyn SampleSource + Send>, ReadError> + 'a;
 
-/// The features of the record `open` gives (see the module documentation).
+/// The features of the record `open` gives (see the module documentation); `first`, if
+/// given, is the source already open (it is read first, instead of a call to `open`).
 ///
 /// # Errors
 /// [`SourceError`]: the source's, the extractor's (too short a record or window, a
 /// missing shaft speed), a memory limit.
 pub fn features_of_source(
+    first: Option<Box<dyn SampleSource + Send>>,
     open: &mut Opener<'_>,
     opts: &SourceOptions,
 ) -> Result<SourceFeatures, SourceError> {
-    let mut src = open()?;
+    let mut src = match first {
+        Some(s) => s,
+        None => open()?,
+    };
     let mut meta = src.meta().clone();
     let window = match opts.window {
         Some(w) => Some(w),
@@ -542,7 +547,7 @@ mod tests {
         let mut open = || -> Result<Box<dyn SampleSource + Send>, ReadError> {
             Ok(Box::new(RecordSource::new(r.clone())))
         };
-        let f = features_of_source(&mut open, &opts).unwrap();
+        let f = features_of_source(None, &mut open, &opts).unwrap();
         let whole = TimeFeatures::compute(&r.samples).unwrap();
         assert_eq!(f.analysis.time, whole);
         assert_eq!(f.features.get("kurtosis"), Some(whole.kurtosis));
@@ -562,7 +567,7 @@ mod tests {
             window: None,
             ..opts
         };
-        let f = features_of_source(&mut open, &opts).unwrap();
+        let f = features_of_source(None, &mut open, &opts).unwrap();
         let direct = super::super::extract(&short, &FeatureConfig::default()).unwrap();
         assert!(f
             .features

@@ -387,7 +387,16 @@ impl<R: Read> McapSource<R> {
                 m.attributes.entry(k.clone()).or_insert_with(|| v.clone());
             }
         }
-        let rate = self.fs_override.or(first.rate).or(num("sample_rate_hz"));
+        let stated = first.rate.or(num("sample_rate_hz"));
+        if let (Some(fs), Some(r)) = (self.fs_override, stated) {
+            if (fs - r).abs() > 1e-9 * r.abs() {
+                self.warnings.push(format!(
+                    "'{}': --fs {fs} Hz overrides the file's sample rate of {r} Hz",
+                    self.topic
+                ));
+            }
+        }
+        let rate = self.fs_override.or(stated);
         let rate = match rate {
             Some(r) => r,
             None => {

@@ -126,12 +126,12 @@ impl SampleSource for RecordSource {
     }
 }
 
-/// Open a file as a source: MCAP and CSV are streamed in bounded memory, MAT and WAV are
-/// read whole (and validated) by [`super::read_record`]. `meta.source` is the path. This
-/// is how a file is diagnosed as "a stream that happens to end".
+/// Open a file as a source: MCAP, CSV and WAV are streamed in bounded memory, MAT is read
+/// whole (and validated) by [`super::read_record`]. `meta.source` is the path. This is how
+/// a file is diagnosed as "a stream that happens to end".
 ///
 /// # Errors
-/// As [`super::read_record`] for MAT and WAV, as the streaming constructors otherwise.
+/// As [`super::read_record`] for MAT, as the streaming constructors otherwise.
 pub fn open_file_source(
     path: &Path,
     opts: &ReadOptions,
@@ -143,7 +143,15 @@ pub fn open_file_source(
     let stream = match format {
         super::Format::Mcap => StreamFormat::Mcap,
         super::Format::Csv => StreamFormat::Csv,
-        super::Format::Mat | super::Format::Wav => {
+        super::Format::Wav => {
+            let f = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+            return Ok(Box::new(super::wav::WavSource::new(
+                std::io::BufReader::new(f),
+                opts,
+                &path.display().to_string(),
+            )?));
+        }
+        super::Format::Mat => {
             return Ok(Box::new(RecordSource::new(super::read_record(path, opts)?)))
         }
     };
