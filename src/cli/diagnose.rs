@@ -136,11 +136,15 @@ fn run_stream<W: std::io::Write>(
 /// Bad flags or an unreadable or unfit file (exit 2); an internal failure (exit 3).
 pub fn run(args: &Args) -> Result<()> {
     args.input.check()?;
+    args.window.check()?;
     if let Some(out) = &args.mcap_out {
         super::paths::refuse_same(out, &args.input.file, "--mcap-out", "FILE")?;
     }
     if let Some(p) = &args.plot {
         super::paths::refuse_same(p, &args.input.file, "--plot", "FILE")?;
+        if let Some(out) = &args.mcap_out {
+            super::paths::refuse_same(p, out, "--plot", "--mcap-out")?;
+        }
     }
     if let Some(lib) = &args.library {
         if args.bearing.bearing.is_some() || args.bearing.balls.is_some() {

@@ -60,6 +60,9 @@ pub fn run(a: &Args) -> Result<()> {
     if !(a.min_drop_mm.is_finite() && a.min_drop_mm >= 0.0) {
         bail!("--min-drop {}: expected a depth >= 0 mm", a.min_drop_mm);
     }
+    if let Some(p) = &a.plot {
+        super::paths::refuse_same(p, &a.library, "--plot", "--library")?;
+    }
     let library = SignatureLibrary::load(&a.library)
         .with_context(|| format!("library '{}'", a.library.display()))?;
     let spec = EvalSpec {
@@ -100,8 +103,16 @@ pub fn run(a: &Args) -> Result<()> {
 fn print_summary(r: &EvalReport) {
     let s = &r.spec;
     println!(
-        "{} defect + {} healthy cases, SNR {} dB, {} window(s), operating points {:?}, seed {}",
-        s.cases, s.healthy, s.snr_db, s.windows, s.operating, s.seed
+        "{} defect + {} healthy cases, SNR {} dB, {} window(s), operating points {}, seed {}",
+        s.cases,
+        s.healthy,
+        s.snr_db,
+        s.windows,
+        match s.operating {
+            OperatingDraw::Random => "random",
+            OperatingDraw::Nodes => "nodes",
+        },
+        s.seed
     );
     println!(
         "detection rate      {:.3} (drop >= {} mm, {} cases); all defects {:.3}",

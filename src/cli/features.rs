@@ -29,9 +29,9 @@ pub struct Args {
     /// Demodulation band: `kurtogram` (default), `full`, or `LOW:HIGH` in Hz.
     #[arg(long, default_value = "kurtogram")]
     pub band: String,
-    /// Harmonics of each fault frequency, 1 to 10.
-    #[arg(long, default_value_t = 3)]
-    pub harmonics: u32,
+    /// Harmonics of each fault frequency, 1 to 10 [default: 3] (with a bearing).
+    #[arg(long)]
+    pub harmonics: Option<u32>,
     /// With --json: add the spectra (amplitude spectrum, Welch PSD with 4096-sample
     /// segments, STFT spectral kurtosis with 256-sample frames, envelope spectrum) as
     /// arrays over their bins.
@@ -93,6 +93,18 @@ pub fn run(args: &Args) -> Result<()> {
     let band = parse_band(&args.band)?;
     let path = &args.input.file;
     args.input.check()?;
+    if bearing.is_none() {
+        // Without a bearing there are no fault frequencies to measure.
+        if let Some(h) = args.harmonics {
+            anyhow::bail!("--harmonics {h}: the harmonics are of a bearing's fault frequencies (give --bearing NAME)");
+        }
+        if let Some(flag) = [("--rpm", args.speed.rpm), ("--speed", args.speed.speed)]
+            .into_iter()
+            .find_map(|(f, v)| v.map(|v| format!("{f} {v}")))
+        {
+            anyhow::bail!("{flag}: the shaft speed places a bearing's fault frequencies (give --bearing NAME)");
+        }
+    }
     let ctx = || format!("'{}'", path.display());
     let opts = args.input.read_options();
     let src = open_file_source(path, &opts)?;
@@ -120,7 +132,7 @@ pub fn run(args: &Args) -> Result<()> {
     let config = FeatureConfig {
         bearing: bearing.as_ref().map(|b| b.1),
         shaft_speed_hz: speed,
-        harmonics: args.harmonics,
+        harmonics: args.harmonics.unwrap_or(3),
         band,
         prewhiten: args.prewhiten,
         ..FeatureConfig::default()

@@ -113,6 +113,12 @@ fn build(a: &BuildArgs) -> Result<()> {
     super::paths::refuse_same(&a.output, &machine, "-o", "machine of the grid")?;
     let journal = library::journal::journal_path(&a.output);
     super::paths::refuse_same(&journal, &a.grid, "the journal", "grid")?;
+    if a.resume && !journal.exists() {
+        eprintln!(
+            "warning: --resume: no journal '{}' to resume; building afresh",
+            journal.display()
+        );
+    }
     let bar = super::progress::bar(0, a.quiet, "library");
     let progress = |done: usize, total: usize| {
         bar.set_length(total as u64);

@@ -179,6 +179,12 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
     } else {
         c.fit.iter().map(|s| s.parse()).collect::<Result<_, _>>()?
     };
+    if let (Some(z), false) = (zeta, fit.contains(&FitParameter::Damping)) {
+        anyhow::bail!(
+            "a damping ratio ({z:.5}, from --damping-ratio, --half-power or --frf) is given but --fit {} does not fit damping: add damping to --fit, or drop the ratio",
+            c.fit.join(",")
+        );
+    }
     let target = ModalTarget {
         natural_frequency_hz: fn_hz,
         damping_ratio: zeta,

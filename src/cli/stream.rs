@@ -102,7 +102,29 @@ pub struct WindowArgs {
     pub hop_s: Option<f64>,
 }
 
+/// Most windows that may start within one window length: a hop below 1 % of the window
+/// analyses every sample a hundred times over, for no new information.
+const MAX_OVERLAP: f64 = 100.0;
+
 impl WindowArgs {
+    /// Refuse a hop so short that the windows are analysed over and over.
+    ///
+    /// # Errors
+    /// `--hop` below 1 % of `--window`.
+    pub fn check(&self) -> Result<()> {
+        if let Some(h) = self.hop_s {
+            if h.is_finite() && h > 0.0 && h * MAX_OVERLAP < self.window_s {
+                bail!(
+                    "--hop {h} s: below 1 % of the {} s window, every sample would be analysed over {:.0} times (expected --hop of at least {} s)",
+                    self.window_s,
+                    self.window_s / h,
+                    self.window_s / MAX_OVERLAP
+                );
+            }
+        }
+        Ok(())
+    }
+
     /// The library's window settings.
     pub fn config(&self) -> StreamConfig {
         StreamConfig {
@@ -177,6 +199,7 @@ pub fn run(args: &Args) -> Result<()> {
             bail!("--channel {c}: raw f32le samples are one channel (--channel picks a CSV column or an MCAP channel)");
         }
     }
+    args.window.check()?;
     if args.library.is_some() && (args.bearing.bearing.is_some() || args.bearing.balls.is_some()) {
         bail!("--bearing/--balls: the library diagnosis uses the library's machine and its support bearing; drop them (or drop --library)");
     }

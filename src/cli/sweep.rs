@@ -185,6 +185,17 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         bail!("--min-window {m}: applies to the automatic window, but --window {w} states one");
     }
     let min_window = a.min_window.unwrap_or(0.1);
+    if a.log && a.plot.is_none() {
+        bail!("--log: sets the plot's amplitude axis (give --plot FILE.svg)");
+    }
+    if let (Some(o), Some(p)) = (&a.output, &a.plot) {
+        super::paths::refuse_same(p, o, "--plot", "-o")?;
+    }
+    for out in [&a.output, &a.plot].into_iter().flatten() {
+        if let Some(m) = &a.problem.machine.machine {
+            super::paths::refuse_same(out, m, "output", "--machine")?;
+        }
+    }
     let problem = a.problem.problem()?;
     let dirs = directions(&a.direction)?;
     let spec = SweepSpec {
