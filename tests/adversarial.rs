@@ -148,7 +148,7 @@ fn bearing_record(secs: f64, fault: bool, seed: u64) -> Record {
             let start = (t0 * fs) as usize;
             for (j, v) in x.iter_mut().skip(start).take(120).enumerate() {
                 let t = j as f64 / fs;
-                *v += (-0.04 * 2.0 * PI * 3500.0 * t).exp() * (2.0 * PI * 3500.0 * t).sin();
+                *v += 2.5 * (-0.04 * 2.0 * PI * 3500.0 * t).exp() * (2.0 * PI * 3500.0 * t).sin();
             }
             t0 += 1.0 / bpfo;
         }
@@ -740,6 +740,12 @@ fn class5_every_flag_is_used_or_refused() {
     refused(
         d,
         &["features", s(&m), "--fs", "1000"],
+        None,
+        &["m.mat", "1000x3", "--channel NAME:K"],
+    );
+    refused(
+        d,
+        &["features", s(&m), "--fs", "1000", "--channel", "x"],
         None,
         &["m.mat", "1000x3 matrix"],
     );

@@ -379,3 +379,18 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     out.flush()?;
     Ok(())
 }
+
+/// The reader's warnings about the shaft speed (a speed vector that varies, a missing
+/// RPM variable), as `; the file: ...` to follow a "no shaft speed" refusal.
+pub fn speed_notes(warnings: &[String]) -> String {
+    let about: Vec<&str> = warnings
+        .iter()
+        .filter(|w| w.contains("speed") || w.contains("RPM") || w.contains("rpm"))
+        .map(String::as_str)
+        .collect();
+    if about.is_empty() {
+        String::new()
+    } else {
+        format!("; the file: {}", about.join("; "))
+    }
+}

@@ -177,8 +177,9 @@ pub fn run(args: &Args) -> Result<()> {
     let mut src = open_file_source(path, &opts)?;
     if speed.or(src.meta().shaft_speed_hz).is_none() {
         bail!(
-            "'{}': the file carries no shaft speed (expected --rpm R or --speed W)",
-            path.display()
+            "'{}': the file carries no shaft speed (expected --rpm R or --speed W){}",
+            path.display(),
+            super::common::speed_notes(src.warnings())
         );
     }
     let meta = src.meta().clone();

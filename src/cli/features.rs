@@ -111,8 +111,9 @@ pub fn run(args: &Args) -> Result<()> {
     let meta = src.meta().clone();
     if bearing.is_some() && speed.or(meta.shaft_speed_hz).is_none() {
         anyhow::bail!(
-            "'{}': the file carries no shaft speed (expected --rpm R or --speed W with --bearing)",
-            path.display()
+            "'{}': the file carries no shaft speed (expected --rpm R or --speed W with --bearing){}",
+            path.display(),
+            super::common::speed_notes(src.warnings())
         );
     }
     let window = match args.window_s {

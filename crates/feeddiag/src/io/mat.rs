@@ -168,6 +168,11 @@ impl MatValue {
                 .join("x")
         };
         match self {
+            MatValue::Numeric {
+                dims,
+                complex: true,
+                ..
+            } => format!("complex numeric {}", d(dims)),
             MatValue::Numeric { dims, .. } => format!("numeric {}", d(dims)),
             MatValue::Char { dims, .. } => format!("char {}", d(dims)),
             MatValue::Struct { dims, .. } => format!("struct {}", d(dims)),
