@@ -302,10 +302,28 @@ fuzz!(fuzz_mat, mat_seeds(), |b: &[u8]| {
     }
 });
 fuzz!(fuzz_wav, wav_seeds(), |b: &[u8]| {
-    if let Ok(w) = wav::parse(b) {
+    let parsed = wav::parse(b);
+    if let Ok(w) = &parsed {
         for c in 0..usize::from(w.channels.min(4)) {
             let _ = w.channel(c);
         }
+    }
+    // The streaming reader (what files are read through) agrees with the parser on
+    // what is a WAV file, and on its samples.
+    match wav::WavSource::new(std::io::Cursor::new(b), &ReadOptions::default(), "fuzz") {
+        Ok(mut src) => {
+            let got = collect(&mut src);
+            if let (Ok(w), Ok(r)) = (&parsed, &got) {
+                assert!(
+                    w.channel(0)
+                        .iter()
+                        .zip(&r.samples)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "WavSource and parse disagree"
+                );
+            }
+        }
+        Err(_) => assert!(parsed.is_err(), "WavSource refused a file parse reads"),
     }
 });
 fuzz!(fuzz_csv, csv_seeds(), run_csv);

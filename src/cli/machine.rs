@@ -258,8 +258,18 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     }
     let m = a.machine.machine()?;
     let w = a.speed.rad_s(16.0);
-    if !(w.is_finite() && w >= 0.0) {
-        anyhow::bail!("--speed {w}: expected a finite speed >= 0 rad/s");
+    // The model's range of motor speeds (`Problem::validate_operating`'s, as `simulate`
+    // checks it).
+    let (lo, hi) = (0.0, 2000.0);
+    if !(w.is_finite() && (lo..=hi).contains(&w)) {
+        let flag = if a.speed.rpm.is_some() {
+            "--rpm"
+        } else {
+            "--speed"
+        };
+        anyhow::bail!(
+            "{flag}: a motor speed of {w} rad/s (expected a speed in [{lo}, {hi}] rad/s)"
+        );
     }
     let d = Derived::new(&m)?;
     let modal = d.modal(&m, m.screw.nut_start_m)?;

@@ -229,7 +229,7 @@ fn parse_fmt(b: &[u8]) -> Result<(u32, u16, SampleFormat), WavError> {
     Ok((rate, channels, format))
 }
 
-/// Largest `fmt ` chunk read, bytes (16, 18 or 40 in practice).
+/// Bytes of a `fmt ` chunk read (16, 18 or 40 in practice; the rest is skipped).
 const MAX_FMT_BYTES: u32 = 1 << 10;
 /// Largest `fdmd` metadata chunk read, bytes (feeddiag writes a few hundred).
 const MAX_META_BYTES: u32 = 1 << 20;
@@ -309,14 +309,9 @@ impl<R: std::io::Read + std::io::Seek> WavSource<R> {
             }
             match &h[..4] {
                 b"fmt " => {
-                    if size > MAX_FMT_BYTES {
-                        return Err(bad(err(
-                            "chunk 'fmt '",
-                            format!("at most {MAX_FMT_BYTES} bytes"),
-                            format!("{size} bytes"),
-                        )));
-                    }
-                    let mut b = vec![0u8; size as usize];
+                    // Its fields are in the first 26 bytes; a longer chunk's tail (an
+                    // extension) is not needed.
+                    let mut b = vec![0u8; size.min(MAX_FMT_BYTES) as usize];
                     reader.read_exact(&mut b).map_err(io)?;
                     fmt = Some(parse_fmt(&b).map_err(bad)?);
                 }

@@ -420,7 +420,8 @@ fn check_header(path: &Path, h: &Header) -> Result<(), LibraryError> {
         ));
     }
     if let Some(sh) = h.shard {
-        if sh.count == 0 || sh.index >= sh.count {
+        // K/N, 1-based: 1 <= K <= N (an index of 0 would underflow in Shard::contains).
+        if sh.count == 0 || sh.index == 0 || sh.index > sh.count {
             return Err(bad(format!("shard {sh} is not a part of a grid")));
         }
     }
