@@ -52,6 +52,9 @@ pub struct Args {
     pub json: bool,
 }
 
+/// Most cases of either kind.
+const MAX_CASES: usize = 10_000_000;
+
 /// Run `feeddiag eval`.
 pub fn run(a: &Args) -> Result<()> {
     if a.threads == Some(0) {
@@ -63,11 +66,38 @@ pub fn run(a: &Args) -> Result<()> {
     if let Some(p) = &a.plot {
         super::paths::refuse_same(p, &a.library, "--plot", "--library")?;
     }
+    let healthy = a.healthy.unwrap_or(a.cases);
+    for (flag, n) in [("--cases", a.cases), ("--healthy", healthy)] {
+        if n > MAX_CASES {
+            bail!("{flag} {n}: expected at most {MAX_CASES} (each case is a simulation)");
+        }
+    }
+    if !(a.snr_db.is_finite() && (-40.0..=200.0).contains(&a.snr_db)) {
+        bail!("--snr {}: expected a ratio in [-40, 200] dB", a.snr_db);
+    }
     let library = SignatureLibrary::load(&a.library)
         .with_context(|| format!("library '{}'", a.library.display()))?;
+    // Each worker simulates one case at a time: the library's settle time and --windows
+    // windows of its samples.
+    let h = library.header();
+    let per_case = (h.grid.simulation.settle_s * h.sample_rate_hz
+        + a.windows as f64 * h.window_samples as f64)
+        * feeddiag::simulate::BYTES_PER_SAMPLE;
+    let workers = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    feeddiag::limits::budget()
+        .check(
+            format!(
+                "--windows {} of {} samples per case, {workers} cases at once",
+                a.windows, h.window_samples
+            ),
+            per_case * workers as f64,
+        )
+        .map_err(anyhow::Error::from)?;
     let spec = EvalSpec {
         cases: a.cases,
-        healthy: a.healthy.unwrap_or(a.cases),
+        healthy,
         seed: a.seed,
         snr_db: a.snr_db,
         operating: if a.operating == "nodes" {

@@ -265,8 +265,9 @@ impl<R: BufRead> CsvSource<R> {
 
     /// The rate the time column of the rows read ahead gives: `(k − 1)/(t_k − t_1)` over
     /// its whole span (so to the full precision of its numbers, not one step's), unless
-    /// that disagrees by more than 1 % with the median step (a gap or a restart among
-    /// them), then `1/median step`. `None` without two increasing times.
+    /// that disagrees with the median step by more than 1 % and more than the numbers'
+    /// resolution (a gap or a restart among them), then `1/median step`. `None` without
+    /// two increasing times.
     fn time_column_rate(&self) -> Option<f64> {
         let t: Vec<f64> = self.pending.iter().filter_map(|(_, t)| *t).collect();
         let (first, last) = (*t.first()?, *t.last()?);
@@ -277,7 +278,10 @@ impl<R: BufRead> CsvSource<R> {
         let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
         let mid = steps.len() / 2;
         let median = *steps.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
-        if median > 0.0 && (span_rate * median - 1.0).abs() > 0.01 {
+        // Steps between numbers written to a resolution q are off by up to q: the median
+        // step is then a multiple of q, and only a disagreement beyond q is a gap.
+        let off = (median - 1.0 / span_rate).abs();
+        if median > 0.0 && off > (0.01 * median).max(self.time_quantum) {
             Some(1.0 / median)
         } else if span_rate.is_finite() {
             Some(span_rate)
@@ -569,6 +573,51 @@ mod tests {
         assert!(e.to_string().contains("sample 1"), "{e}");
         let r = read("t,x\n0,1\n1,2\n2,3\n5,4\n", &ReadOptions::default()).unwrap();
         assert_eq!(r.meta.warnings.len(), 1, "{:?}", r.meta.warnings);
+    }
+
+    #[test]
+    fn the_rate_is_the_time_columns_span_to_its_full_precision() {
+        // 25.6 kHz written with 9 significant digits at t ≈ 1000 s: steps of 3.9 µs
+        // written to 10 µs, so one step says 25 kHz or 33 kHz; the span says 25.6 kHz.
+        let mut text = String::from("t,x\n");
+        for i in 0..30_000 {
+            text.push_str(&format!(
+                "{:.5},{}\n",
+                1000.0 + f64::from(i) / 25_600.0,
+                i % 7
+            ));
+        }
+        let r = read(&text, &ReadOptions::default()).unwrap();
+        assert!(
+            (r.meta.sample_rate_hz / 25_600.0 - 1.0).abs() < 1e-6,
+            "{}",
+            r.meta.sample_rate_hz
+        );
+        assert!(r.meta.warnings.is_empty(), "{:?}", r.meta.warnings);
+        // A header rate that the time column contradicts: one message, naming both.
+        let r = read(
+            &format!("# sample_rate_hz=25000\n{text}"),
+            &ReadOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(r.meta.sample_rate_hz, 25_000.0);
+        assert_eq!(r.meta.warnings.len(), 1, "{:?}", r.meta.warnings);
+        let w = &r.meta.warnings[0];
+        assert!(w.contains("25000") && w.contains("25600"), "{w}");
+        // --fs over both: said so.
+        let r = read(
+            &text,
+            &ReadOptions {
+                sample_rate_hz: Some(10_000.0),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(
+            r.meta.warnings[0].contains("--fs 10000"),
+            "{:?}",
+            r.meta.warnings
+        );
     }
 
     #[test]
