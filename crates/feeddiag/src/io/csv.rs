@@ -263,11 +263,11 @@ impl<R: BufRead> CsvSource<R> {
         }
     }
 
-    /// The rate the time column of the rows read ahead gives: `(k − 1)/(t_k − t_1)` over
-    /// its whole span (so to the full precision of its numbers, not one step's), unless
-    /// that disagrees with the median step by more than 1 % and more than the numbers'
-    /// resolution (a gap or a restart among them), then `1/median step`. `None` without
-    /// two increasing times.
+    /// The rate the time column of the rows read ahead gives: one over the least-squares
+    /// step of time against row over all of them (so to the full precision of the
+    /// column, better than one step or the span), unless the span disagrees with the
+    /// median step by more than 1 % and more than the numbers' resolution (a gap or a
+    /// restart among them), then `1/median step`. `None` without two increasing times.
     fn time_column_rate(&self) -> Option<f64> {
         let t: Vec<f64> = self.pending.iter().filter_map(|(_, t)| *t).collect();
         let (first, last) = (*t.first()?, *t.last()?);
@@ -282,7 +282,22 @@ impl<R: BufRead> CsvSource<R> {
         // step is then a multiple of q, and only a disagreement beyond q is a gap.
         let off = (median - 1.0 / span_rate).abs();
         if median > 0.0 && off > (0.01 * median).max(self.time_quantum) {
-            Some(1.0 / median)
+            return Some(1.0 / median);
+        }
+        // A regular column: the least-squares step over every row, which averages the
+        // rounding of the numbers out (the span alone is off by up to a quantum).
+        let n = t.len() as f64;
+        let mean_k = (n - 1.0) / 2.0;
+        let mean_t = t.iter().map(|x| x - first).sum::<f64>() / n;
+        let sxy: f64 = t
+            .iter()
+            .enumerate()
+            .map(|(k, x)| (k as f64 - mean_k) * (x - first - mean_t))
+            .sum();
+        let sxx = n * (n * n - 1.0) / 12.0;
+        let step = sxy / sxx;
+        if step > 0.0 && (step * span_rate - 1.0).abs() < 0.01 {
+            Some(1.0 / step)
         } else if span_rate.is_finite() {
             Some(span_rate)
         } else {
@@ -589,7 +604,7 @@ mod tests {
         }
         let r = read(&text, &ReadOptions::default()).unwrap();
         assert!(
-            (r.meta.sample_rate_hz / 25_600.0 - 1.0).abs() < 1e-6,
+            (r.meta.sample_rate_hz / 25_600.0 - 1.0).abs() < 1e-7,
             "{}",
             r.meta.sample_rate_hz
         );
