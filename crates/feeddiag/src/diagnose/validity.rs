@@ -122,7 +122,7 @@ pub fn check_signal(x: &[f64]) -> Option<SignalIssue> {
         m2 += d * (v - mean);
     }
     let sd = (m2.max(0.0) / x.len() as f64).sqrt();
-    if n_levels < MIN_LEVELS || !(sd > DEAD_RELATIVE_SD * mean.abs()) {
+    if n_levels < MIN_LEVELS || sd <= DEAD_RELATIVE_SD * mean.abs() || sd.is_nan() {
         return Some(SignalIssue::Dead {
             levels: n_levels,
             mean,

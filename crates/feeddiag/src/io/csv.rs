@@ -271,7 +271,7 @@ impl<R: BufRead> CsvSource<R> {
     fn time_column_rate(&self) -> Option<f64> {
         let t: Vec<f64> = self.pending.iter().filter_map(|(_, t)| *t).collect();
         let (first, last) = (*t.first()?, *t.last()?);
-        if t.len() < 2 || !(last > first) {
+        if t.len() < 2 || last <= first || last.is_nan() || first.is_nan() {
             return None;
         }
         let span_rate = (t.len() - 1) as f64 / (last - first);
