@@ -190,6 +190,8 @@ fn info(a: &InfoArgs) -> Result<()> {
             "problem": problem,
             "complete": complete,
             "entries": header.entries,
+            // null for a library written before the header had its own checksum.
+            "header_crc32": header.header_crc32,
             "grid_points": header.grid_points,
             "grid_cells": header.grid_cells,
             "shard": header.shard,
