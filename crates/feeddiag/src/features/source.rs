@@ -89,9 +89,9 @@ pub struct Spectrum {
 pub struct Spectra {
     /// Hann-windowed amplitude spectrum.
     pub amplitude_spectrum: Option<Spectrum>,
-    /// Welch power spectral density, [`WELCH_SEGMENT`]-sample segments.
+    /// Welch power spectral density, 4096-sample segments.
     pub welch_psd: Option<Spectrum>,
-    /// STFT spectral kurtosis, [`SK_FRAME`]-sample frames.
+    /// STFT spectral kurtosis, 256-sample frames.
     pub spectral_kurtosis: Option<Spectrum>,
     /// The (squared) envelope spectrum of the demodulation band.
     pub envelope_spectrum: Spectrum,
