@@ -623,6 +623,22 @@ fn class5_every_flag_is_used_or_refused() {
         (vec!["simulate", "--kinematics"], "CSV"),
         (vec!["simulate", "-o", "x.txt"], "x.txt"),
         (vec!["sweep", "--freq", "100"], "--freq"),
+        (vec!["sweep", "--log"], "--plot"),
+        (
+            vec![
+                "simulate",
+                "--shape",
+                "rectangle",
+                "--defect-angle",
+                "1e308",
+            ],
+            "[-360, 360]",
+        ),
+        (
+            vec!["simulate", "--defect", "shape=rectangle,angle=1e308"],
+            "[-360, 360]",
+        ),
+        (vec!["machine", "--speed", "1e300"], "2000"),
         (
             vec!["sweep", "--window", "0.1", "--min-window", "0.2"],
             "--min-window",

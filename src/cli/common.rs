@@ -133,8 +133,8 @@ pub struct ProblemArgs {
     /// Row of the defect: left (the paper's) or right [default: left] (with --shape).
     #[arg(long)]
     pub row: Option<String>,
-    /// Angle of the defect's leading edge, degrees [default: half a ball pitch, π/Z]
-    /// (with --shape).
+    /// Angle of the defect's leading edge, degrees, -360 to 360 [default: half a ball
+    /// pitch, π/Z] (with --shape).
     #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     pub defect_angle: Option<f64>,
     /// A further defect, as key=value pairs: shape=rectangle,depth=0.01,length=2,width=2,
@@ -159,6 +159,14 @@ fn parse_row(s: &str) -> anyhow::Result<Row> {
     }
 }
 
+/// A defect angle in degrees, within one turn either way, as radians.
+fn angle(flag: &str, deg: f64) -> anyhow::Result<f64> {
+    if !(deg.is_finite() && deg.abs() <= 360.0) {
+        bail!("{flag} {deg}: expected an angle in [-360, 360] degrees");
+    }
+    Ok(deg.to_radians())
+}
+
 /// Parse `shape=...,depth=...` into a defect.
 fn parse_defect_spec(spec: &str) -> anyhow::Result<Defect> {
     let mut d = Defect::liu2023_default();
@@ -178,7 +186,7 @@ fn parse_defect_spec(spec: &str) -> anyhow::Result<Defect> {
             "width" => d.width_mm = num()?,
             "race" => d.race = parse_race(v.trim())?,
             "row" => d.row = parse_row(v.trim())?,
-            "angle" => d.start_angle_rad = Some(num()?.to_radians()),
+            "angle" => d.start_angle_rad = Some(angle(&format!("--defect '{spec}': angle"), num()?)?),
             other => bail!(
                 "--defect '{spec}': unknown key '{other}' (expected shape, depth, length, width, race, row, angle)"
             ),
@@ -203,7 +211,10 @@ impl ProblemArgs {
                 width_mm: self.width.unwrap_or(3.0),
                 race: parse_race(self.race.as_deref().unwrap_or("outer"))?,
                 row: parse_row(self.row.as_deref().unwrap_or("left"))?,
-                start_angle_rad: self.defect_angle.map(f64::to_radians),
+                start_angle_rad: self
+                    .defect_angle
+                    .map(|a| angle("--defect-angle", a))
+                    .transpose()?,
             });
         } else {
             // The defect flags describe the --shape defect: without one they would be
@@ -253,6 +264,10 @@ impl ProblemArgs {
         Ok(problem)
     }
 }
+
+/// Most worker threads a command starts (`--threads`): each reserves a stack, and the
+/// work is CPU-bound.
+pub const MAX_THREADS: usize = 1024;
 
 /// The time window, rate and solver.
 #[derive(Debug, Clone, clap::Args)]

@@ -57,8 +57,14 @@ const MAX_CASES: usize = 10_000_000;
 
 /// Run `feeddiag eval`.
 pub fn run(a: &Args) -> Result<()> {
-    if a.threads == Some(0) {
-        bail!("--threads 0: expected at least 1");
+    if let Some(n) = a
+        .threads
+        .filter(|n| !(1..=super::common::MAX_THREADS).contains(n))
+    {
+        bail!(
+            "--threads {n}: expected 1 to {}",
+            super::common::MAX_THREADS
+        );
     }
     if !(a.min_drop_mm.is_finite() && a.min_drop_mm >= 0.0) {
         bail!("--min-drop {}: expected a depth >= 0 mm", a.min_drop_mm);

@@ -126,6 +126,14 @@ pub fn run(args: &Args) -> Result<()> {
                 }
             }
             let fs = meta.sample_rate_hz;
+            let n = (w * fs).round();
+            feeddiag::limits::budget()
+                .check(
+                    format!("--window {w} s ({n:e} samples at {fs} Hz): its feature plans"),
+                    n * feeddiag::limits::FEATURE_PLAN_BYTES_PER_SAMPLE,
+                )
+                .map_err(anyhow::Error::from)
+                .with_context(ctx)?;
             let samples = |s: f64| (s * fs).round().min(usize::MAX as f64) as usize;
             Some((samples(w), samples(hop).max(1)))
         }

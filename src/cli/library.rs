@@ -99,8 +99,14 @@ fn build(a: &BuildArgs) -> Result<()> {
         Some(s) => s.parse::<Shard>().context("--shard")?,
         None => Shard::WHOLE,
     };
-    if a.threads == Some(0) {
-        bail!("--threads 0: expected at least 1");
+    if let Some(n) = a
+        .threads
+        .filter(|n| !(1..=super::common::MAX_THREADS).contains(n))
+    {
+        bail!(
+            "--threads {n}: expected 1 to {}",
+            super::common::MAX_THREADS
+        );
     }
     super::paths::refuse_same(&a.output, &a.grid, "-o", "grid")?;
     let grid = Grid::load(&a.grid).map_err(lib_err)?;

@@ -183,6 +183,15 @@ impl StreamConfig {
     }
 }
 
+/// A number for a message: exponent notation when very large or small.
+fn short(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e12).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 /// Largest window, samples (2²⁶, 512 MiB of `f64` per buffer).
 pub const MAX_WINDOW_LEN: usize = 1 << 26;
 
@@ -190,7 +199,7 @@ pub const MAX_WINDOW_LEN: usize = 1 << 26;
 #[derive(Debug, thiserror::Error)]
 pub enum StreamError {
     /// A setting outside its domain.
-    #[error("{what} = {got} (expected {expected})")]
+    #[error("{what} = {} (expected {expected})", short(*got))]
     BadConfig {
         /// The setting.
         what: &'static str,

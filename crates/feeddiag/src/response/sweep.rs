@@ -195,10 +195,12 @@ impl SweepSpec {
         if !(self.step_hz.is_finite() && self.step_hz > 0.0) {
             return Err(bad("--step", self.step_hz, "a step > 0 Hz"));
         }
-        let n = ((self.to_hz - self.from_hz) / self.step_hz + 0.5).floor() as usize + 1;
-        if n > 100_000 {
+        // Counted as a float first: a tiny step over a wide band would overflow usize.
+        let points = ((self.to_hz - self.from_hz) / self.step_hz + 0.5).floor() + 1.0;
+        if points.is_nan() || points > 100_000.0 {
             return Err(bad("--step", self.step_hz, "at most 100000 points"));
         }
+        let n = points as usize;
         if !(self.rel_tol.is_finite() && self.rel_tol > 0.0 && self.rel_tol < 1.0) {
             return Err(bad(
                 "settle tolerance",
