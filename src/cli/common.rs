@@ -296,16 +296,17 @@ pub struct SolverArgs {
         allow_negative_numbers = true
     )]
     pub fs_hz: f64,
-    /// Integrator: dopri5 (adaptive, default) or rk4 (the paper's fixed step).
+    /// Integrator: dopri5 (adaptive, default), etd4 (exponential, adaptive) or rk4 (the paper's
+    /// fixed step).
     #[arg(long, default_value = "dopri5")]
     pub method: String,
-    /// Relative tolerance of the adaptive integrator (dopri5) [default: 1e-6].
+    /// Relative tolerance of the adaptive integrators (dopri5, etd4) [default: 1e-6].
     #[arg(long, allow_negative_numbers = true)]
     pub rtol: Option<f64>,
     /// Step of the fixed-step integrator (rk4), s [default: 1e-5].
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub step: Option<f64>,
-    /// Do not restart the adaptive integrator (dopri5) at the defect's edges.
+    /// Do not restart the adaptive integrators (dopri5, etd4) at the defect's edges.
     #[arg(long)]
     pub no_breakpoints: bool,
     /// Split the fixed steps (rk4) at the defect's edges (off: the paper's plain RK4).
@@ -359,17 +360,29 @@ impl SolverArgs {
             }
             "rk4" => {
                 if let Some(r) = self.rtol {
-                    bail!("--rtol {r}: the tolerance is dopri5's (rk4 takes a fixed --step)");
+                    bail!("--rtol {r}: the tolerance is the adaptive integrators' (dopri5, etd4; rk4 takes a fixed --step)");
                 }
                 if self.no_breakpoints {
-                    bail!("--no-breakpoints: applies to dopri5 (rk4 splits its steps at the defect's edges only with --rk4-breakpoints)");
+                    bail!("--no-breakpoints: applies to dopri5 and etd4 (rk4 splits its steps at the defect's edges only with --rk4-breakpoints)");
                 }
                 Method::Rk4 {
                     step_s: self.step.unwrap_or(1e-5),
                     breakpoints: self.rk4_breakpoints,
                 }
             }
-            o => bail!("--method {o}: expected dopri5 or rk4"),
+            "etd4" => {
+                if let Some(s) = self.step {
+                    bail!("--step {s}: the step is rk4's (etd4 chooses its own; --rtol sets its accuracy, or --method rk4)");
+                }
+                if self.rk4_breakpoints {
+                    bail!("--rk4-breakpoints: applies to --method rk4 (etd4 restarts at the defect's edges unless --no-breakpoints)");
+                }
+                Method::Etd4 {
+                    rtol: self.rtol.unwrap_or(1e-6),
+                    breakpoints: !self.no_breakpoints,
+                }
+            }
+            o => bail!("--method {o}: expected dopri5, etd4 or rk4"),
         };
         Ok(SimulationSpec {
             settle_s: self.settle,
