@@ -1067,6 +1067,25 @@ fn class7_messages_are_clear() {
             o.stderr
         );
     }
+    // A closed stdout (`| head -1`) ends a command quietly, not with a panic.
+    for args in [
+        vec!["simulate", "--duration", "0.05"],
+        vec!["machine"],
+        vec!["bearings"],
+        vec!["library", "info", s(&lib)],
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_feeddiag"))
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
+    }
     // No default shown where there is none; the limits are stated.
     for cmd in ["diagnose", "features", "stream"] {
         let o = accepted(d, &[cmd, "--help"], None);

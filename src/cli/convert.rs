@@ -81,7 +81,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             "units": record.meta.units.symbol(),
             "warnings": record.meta.warnings,
         });
-        println!("{summary}");
+        outln!("{summary}")?;
     }
     Ok(())
 }

@@ -131,14 +131,13 @@ pub fn run(a: &Args) -> Result<()> {
     if a.json {
         print_json(&report)
     } else {
-        print_summary(&report);
-        Ok(())
+        print_summary(&report)
     }
 }
 
-fn print_summary(r: &EvalReport) {
+fn print_summary(r: &EvalReport) -> Result<()> {
     let s = &r.spec;
-    println!(
+    outln!(
         "{} defect + {} healthy cases, SNR {} dB, {} window(s), operating points {}, seed {}",
         s.cases,
         s.healthy,
@@ -149,34 +148,42 @@ fn print_summary(r: &EvalReport) {
             OperatingDraw::Nodes => "nodes",
         },
         s.seed
-    );
-    println!(
+    )?;
+    outln!(
         "detection rate      {:.3} (drop >= {} mm, {} cases); all defects {:.3}",
-        r.detection_rate, s.min_drop_mm, r.detection_cases, r.detection_rate_all
-    );
-    println!(
+        r.detection_rate,
+        s.min_drop_mm,
+        r.detection_cases,
+        r.detection_rate_all
+    )?;
+    outln!(
         "false-alarm rate    {:.4} (95 % upper bound {:.4})",
-        r.false_alarm_rate, r.false_alarm_upper95
-    );
-    println!(
+        r.false_alarm_rate,
+        r.false_alarm_upper95
+    )?;
+    outln!(
         "length error, mm    median {:.3}, p90 {:.3}, max {:.3} (n {}); coverage {:.3}",
         r.length_error_mm.median,
         r.length_error_mm.p90,
         r.length_error_mm.max,
         r.length_error_mm.n,
         r.length_coverage
-    );
-    println!(
+    )?;
+    outln!(
         "depth error, mm     median {:.4}, p90 {:.4} (n {}, below saturation); coverage {:.3}; reported saturated {:.3}",
         r.depth_error_mm.median,
         r.depth_error_mm.p90,
         r.depth_error_mm.n,
         r.depth_coverage,
         r.saturated_share
-    );
-    println!(
+    )?;
+    outln!(
         "shape accuracy      {:.3} (below saturation {:.3}); confusion {:?} over {:?}",
-        r.shape_accuracy, r.shape_accuracy_unsaturated, r.shape_confusion, r.shapes
-    );
-    println!("no good match       {:.3}", r.no_match_rate);
+        r.shape_accuracy,
+        r.shape_accuracy_unsaturated,
+        r.shape_confusion,
+        r.shapes
+    )?;
+    outln!("no good match       {:.3}", r.no_match_rate)?;
+    Ok(())
 }

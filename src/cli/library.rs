@@ -213,13 +213,15 @@ fn info(a: &InfoArgs) -> Result<()> {
             "machine": header.machine,
         }))?;
     } else {
-        println!("file            {}", a.library.display());
-        println!("size            {size} bytes");
-        println!(
+        outln!("file            {}", a.library.display())?;
+        outln!("size            {size} bytes")?;
+        outln!(
             "format          {} v{} (engine {})",
-            header.format, header.format_version, header.engine_version
-        );
-        println!(
+            header.format,
+            header.format_version,
+            header.engine_version
+        )?;
+        outln!(
             "entries         {} of {} grid points{}",
             header.entries,
             header.grid_points,
@@ -227,10 +229,10 @@ fn info(a: &InfoArgs) -> Result<()> {
                 .shard
                 .map(|s| format!(" (shard {s})"))
                 .unwrap_or_default()
-        );
-        println!("whole           {whole}");
-        println!("features        {}", header.features.len());
-        println!("machine         {}", header.machine.name);
+        )?;
+        outln!("whole           {whole}")?;
+        outln!("features        {}", header.features.len())?;
+        outln!("machine         {}", header.machine.name)?;
     }
     match loaded {
         Ok(_) => Ok(()),

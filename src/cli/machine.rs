@@ -210,13 +210,13 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
     if c.json {
         return print_json(&cal);
     }
-    println!(
+    outln!(
         "mode {}: {:.4} Hz, ζ = {:.5} -> {}",
         c.mode,
         cal.natural_frequency_hz,
         cal.damping_ratio,
         c.output.display()
-    );
+    )?;
     Ok(())
 }
 
@@ -296,35 +296,39 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     if a.json {
         return print_json(&r);
     }
-    println!("{}", m.name);
-    println!(
+    outln!("{}", m.name)?;
+    outln!(
         "  at ω_n = {w} rad/s: BPFO {:.4} Hz, BPFI {:.4} Hz, BSF {:.4} Hz, FTF {:.4} Hz",
-        ff.bpfo_hz, ff.bpfi_hz, ff.bsf_hz, ff.ftf_hz
-    );
-    println!(
+        ff.bpfo_hz,
+        ff.bpfi_hz,
+        ff.bsf_hz,
+        ff.ftf_hz
+    )?;
+    outln!(
         "  Hertz constants: K_b = {:.4e} N/m^1.5, K_n = {:.4e} N/m^1.5",
-        d.k_bearing, d.k_nut
-    );
-    println!(
+        d.k_bearing,
+        d.k_nut
+    )?;
+    outln!(
         "  preload deflections: x_b0 = {:.4} µm, x_n0 = {:.4} µm (per ball {:.4} µm, {:.4} µm)",
         d.x_b0_m * 1e6,
         d.x_n0_m * 1e6,
         d.delta_b0_m * 1e6,
         d.delta_n0_m * 1e6
-    );
-    println!(
+    )?;
+    outln!(
         "  linear stiffness at X = {} m: bearing {:.4e}, screw {:.4e}, nut {:.4e} N/m",
         modal.nut_position_m,
         modal.k_bearing_linear_n_per_m,
         modal.k_screw_n_per_m,
         modal.k_nut_linear_n_per_m
-    );
+    )?;
     for (f, z) in modal
         .natural_frequencies_hz
         .iter()
         .zip(&modal.damping_ratios)
     {
-        println!("  mode: {f:.2} Hz, ζ = {z:.5}");
+        outln!("  mode: {f:.2} Hz, ζ = {z:.5}")?;
     }
     Ok(())
 }

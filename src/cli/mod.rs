@@ -8,6 +8,15 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// `println!` that returns the write's error instead of panicking (a closed pipe, as in
+/// `feeddiag simulate | head -1`, ends the command quietly: see `is_broken_pipe`).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+    }};
+}
+
 pub mod bearings;
 pub mod common;
 pub mod convert;
@@ -189,7 +198,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bearings(a) => bearings::run(&a),
         Command::Stream(a) => stream::run(&a),
         Command::Version => {
-            println!("feeddiag {}", env!("CARGO_PKG_VERSION"));
+            outln!("feeddiag {}", env!("CARGO_PKG_VERSION"))?;
             Ok(())
         }
         Command::Convert(args) => convert::run(&args),

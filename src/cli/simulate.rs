@@ -193,17 +193,21 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     if a.json {
         return print_json(&s);
     }
-    println!(
+    outln!(
         "x over {} samples: RMS {:.6e} m, PtP {:.6e} m, crest factor {:.4}, kurtosis {:.4}",
-        s.samples, s.rms_m, s.ptp_m, s.crest_factor, s.kurtosis
-    );
-    println!(
+        s.samples,
+        s.rms_m,
+        s.ptp_m,
+        s.crest_factor,
+        s.kurtosis
+    )?;
+    outln!(
         "solver: {} steps, {} rejected, {} right-hand sides, {} breakpoint restarts",
         s.solver.steps,
         s.solver.rejected_steps,
         s.solver.rhs_evaluations,
         s.solver.breakpoint_restarts
-    );
+    )?;
     Ok(())
 }
 

@@ -308,17 +308,17 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     }
     for c in &curves {
         if param != "none" {
-            println!("{} = {}:", c.parameter, c.value);
+            outln!("{} = {}:", c.parameter, c.value)?;
         }
         for r in &c.study.resonances {
-            println!(
+            outln!(
                 "  {:>9.2} Hz  {:>12.4e} m  {:<13} {:<4}  {}",
                 r.frequency_hz,
                 r.rms_m,
                 kind_name(r.kind),
                 direction_name(r.direction),
                 r.explanation
-            );
+            )?;
         }
         let unsettled = c.study.points.iter().filter(|p| !p.settled).count();
         if unsettled > 0 {
