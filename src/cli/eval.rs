@@ -52,19 +52,58 @@ pub struct Args {
     pub json: bool,
 }
 
+/// Most cases of either kind.
+const MAX_CASES: usize = 10_000_000;
+
 /// Run `feeddiag eval`.
 pub fn run(a: &Args) -> Result<()> {
-    if a.threads == Some(0) {
-        bail!("--threads 0: expected at least 1");
+    if let Some(n) = a
+        .threads
+        .filter(|n| !(1..=super::common::MAX_THREADS).contains(n))
+    {
+        bail!(
+            "--threads {n}: expected 1 to {}",
+            super::common::MAX_THREADS
+        );
     }
     if !(a.min_drop_mm.is_finite() && a.min_drop_mm >= 0.0) {
         bail!("--min-drop {}: expected a depth >= 0 mm", a.min_drop_mm);
     }
+    if let Some(p) = &a.plot {
+        super::paths::refuse_same(p, &a.library, "--plot", "--library")?;
+    }
+    let healthy = a.healthy.unwrap_or(a.cases);
+    for (flag, n) in [("--cases", a.cases), ("--healthy", healthy)] {
+        if n > MAX_CASES {
+            bail!("{flag} {n}: expected at most {MAX_CASES} (each case is a simulation)");
+        }
+    }
+    if !(a.snr_db.is_finite() && (-40.0..=200.0).contains(&a.snr_db)) {
+        bail!("--snr {}: expected a ratio in [-40, 200] dB", a.snr_db);
+    }
     let library = SignatureLibrary::load(&a.library)
         .with_context(|| format!("library '{}'", a.library.display()))?;
+    // Each worker simulates one case at a time: the library's settle time and --windows
+    // windows of its samples.
+    let h = library.header();
+    let per_case = (h.grid.simulation.settle_s * h.sample_rate_hz
+        + a.windows as f64 * h.window_samples as f64)
+        * feeddiag::simulate::BYTES_PER_SAMPLE;
+    let workers = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    feeddiag::limits::budget()
+        .check(
+            format!(
+                "--windows {} of {} samples per case, {workers} cases at once",
+                a.windows, h.window_samples
+            ),
+            per_case * workers as f64,
+        )
+        .map_err(anyhow::Error::from)?;
     let spec = EvalSpec {
         cases: a.cases,
-        healthy: a.healthy.unwrap_or(a.cases),
+        healthy,
         seed: a.seed,
         snr_db: a.snr_db,
         operating: if a.operating == "nodes" {
@@ -92,44 +131,59 @@ pub fn run(a: &Args) -> Result<()> {
     if a.json {
         print_json(&report)
     } else {
-        print_summary(&report);
-        Ok(())
+        print_summary(&report)
     }
 }
 
-fn print_summary(r: &EvalReport) {
+fn print_summary(r: &EvalReport) -> Result<()> {
     let s = &r.spec;
-    println!(
-        "{} defect + {} healthy cases, SNR {} dB, {} window(s), operating points {:?}, seed {}",
-        s.cases, s.healthy, s.snr_db, s.windows, s.operating, s.seed
-    );
-    println!(
+    outln!(
+        "{} defect + {} healthy cases, SNR {} dB, {} window(s), operating points {}, seed {}",
+        s.cases,
+        s.healthy,
+        s.snr_db,
+        s.windows,
+        match s.operating {
+            OperatingDraw::Random => "random",
+            OperatingDraw::Nodes => "nodes",
+        },
+        s.seed
+    )?;
+    outln!(
         "detection rate      {:.3} (drop >= {} mm, {} cases); all defects {:.3}",
-        r.detection_rate, s.min_drop_mm, r.detection_cases, r.detection_rate_all
-    );
-    println!(
+        r.detection_rate,
+        s.min_drop_mm,
+        r.detection_cases,
+        r.detection_rate_all
+    )?;
+    outln!(
         "false-alarm rate    {:.4} (95 % upper bound {:.4})",
-        r.false_alarm_rate, r.false_alarm_upper95
-    );
-    println!(
+        r.false_alarm_rate,
+        r.false_alarm_upper95
+    )?;
+    outln!(
         "length error, mm    median {:.3}, p90 {:.3}, max {:.3} (n {}); coverage {:.3}",
         r.length_error_mm.median,
         r.length_error_mm.p90,
         r.length_error_mm.max,
         r.length_error_mm.n,
         r.length_coverage
-    );
-    println!(
+    )?;
+    outln!(
         "depth error, mm     median {:.4}, p90 {:.4} (n {}, below saturation); coverage {:.3}; reported saturated {:.3}",
         r.depth_error_mm.median,
         r.depth_error_mm.p90,
         r.depth_error_mm.n,
         r.depth_coverage,
         r.saturated_share
-    );
-    println!(
+    )?;
+    outln!(
         "shape accuracy      {:.3} (below saturation {:.3}); confusion {:?} over {:?}",
-        r.shape_accuracy, r.shape_accuracy_unsaturated, r.shape_confusion, r.shapes
-    );
-    println!("no good match       {:.3}", r.no_match_rate);
+        r.shape_accuracy,
+        r.shape_accuracy_unsaturated,
+        r.shape_confusion,
+        r.shapes
+    )?;
+    outln!("no good match       {:.3}", r.no_match_rate)?;
+    Ok(())
 }

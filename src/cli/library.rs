@@ -99,10 +99,32 @@ fn build(a: &BuildArgs) -> Result<()> {
         Some(s) => s.parse::<Shard>().context("--shard")?,
         None => Shard::WHOLE,
     };
-    if a.threads == Some(0) {
-        bail!("--threads 0: expected at least 1");
+    if let Some(n) = a
+        .threads
+        .filter(|n| !(1..=super::common::MAX_THREADS).contains(n))
+    {
+        bail!(
+            "--threads {n}: expected 1 to {}",
+            super::common::MAX_THREADS
+        );
     }
+    super::paths::refuse_same(&a.output, &a.grid, "-o", "grid")?;
     let grid = Grid::load(&a.grid).map_err(lib_err)?;
+    let machine = a
+        .grid
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default()
+        .join(&grid.spec.machine);
+    super::paths::refuse_same(&a.output, &machine, "-o", "machine of the grid")?;
+    let journal = library::journal::journal_path(&a.output);
+    super::paths::refuse_same(&journal, &a.grid, "the journal", "grid")?;
+    if a.resume && !journal.exists() {
+        eprintln!(
+            "warning: --resume: no journal '{}' to resume; building afresh",
+            journal.display()
+        );
+    }
     let bar = super::progress::bar(0, a.quiet, "library");
     let progress = |done: usize, total: usize| {
         bar.set_length(total as u64);
@@ -119,8 +141,15 @@ fn build(a: &BuildArgs) -> Result<()> {
     if a.json {
         print_json(&report)?;
     } else {
+        let dropped = match report.journal_frames_dropped {
+            0 => String::new(),
+            n => format!(
+                ", {n} journal frame{} dropped as damaged or cut (rebuilt)",
+                if n == 1 { "" } else { "s" }
+            ),
+        };
         eprintln!(
-            "{}: {} entries ({} cells, {} resumed, shard {}) in {:.1} s",
+            "{}: {} entries ({} cells, {} resumed{dropped}, shard {}) in {:.1} s",
             report.output.display(),
             report.entries,
             report.cells,
@@ -133,6 +162,9 @@ fn build(a: &BuildArgs) -> Result<()> {
 }
 
 fn merge(a: &MergeArgs) -> Result<()> {
+    for input in &a.inputs {
+        super::paths::refuse_same(&a.output, input, "-o", "library")?;
+    }
     let report = library::merge_files(&a.inputs, &a.output).map_err(lib_err)?;
     if a.json {
         print_json(&report)?;
@@ -164,6 +196,8 @@ fn info(a: &InfoArgs) -> Result<()> {
             "problem": problem,
             "complete": complete,
             "entries": header.entries,
+            // null for a library written before the header had its own checksum.
+            "header_crc32": header.header_crc32,
             "grid_points": header.grid_points,
             "grid_cells": header.grid_cells,
             "shard": header.shard,
@@ -179,13 +213,15 @@ fn info(a: &InfoArgs) -> Result<()> {
             "machine": header.machine,
         }))?;
     } else {
-        println!("file            {}", a.library.display());
-        println!("size            {size} bytes");
-        println!(
+        outln!("file            {}", a.library.display())?;
+        outln!("size            {size} bytes")?;
+        outln!(
             "format          {} v{} (engine {})",
-            header.format, header.format_version, header.engine_version
-        );
-        println!(
+            header.format,
+            header.format_version,
+            header.engine_version
+        )?;
+        outln!(
             "entries         {} of {} grid points{}",
             header.entries,
             header.grid_points,
@@ -193,10 +229,10 @@ fn info(a: &InfoArgs) -> Result<()> {
                 .shard
                 .map(|s| format!(" (shard {s})"))
                 .unwrap_or_default()
-        );
-        println!("whole           {whole}");
-        println!("features        {}", header.features.len());
-        println!("machine         {}", header.machine.name);
+        )?;
+        outln!("whole           {whole}")?;
+        outln!("features        {}", header.features.len())?;
+        outln!("machine         {}", header.machine.name)?;
     }
     match loaded {
         Ok(_) => Ok(()),

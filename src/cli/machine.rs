@@ -35,13 +35,29 @@ struct CalibrateArgs {
     #[command(flatten)]
     machine: MachineArgs,
     /// Measured natural frequency, Hz (e.g. 272.7, the paper's impact test).
-    #[arg(long, value_name = "HZ", required_unless_present = "frf")]
+    #[arg(
+        long,
+        value_name = "HZ",
+        required_unless_present = "frf",
+        allow_negative_numbers = true
+    )]
     natural_frequency: Option<f64>,
     /// Measured modal damping ratio.
-    #[arg(long, value_name = "ZETA", conflicts_with_all = ["half_power", "frf"])]
+    #[arg(
+        long,
+        value_name = "ZETA",
+        conflicts_with_all = ["half_power", "frf"],
+        allow_negative_numbers = true
+    )]
     damping_ratio: Option<f64>,
     /// Half-power frequencies of the measured peak, Hz: ζ = (F2 − F1)/(2 f_n) (Eq 30).
-    #[arg(long, num_args = 2, value_names = ["F1", "F2"], conflicts_with = "frf")]
+    #[arg(
+        long,
+        num_args = 2,
+        value_names = ["F1", "F2"],
+        conflicts_with = "frf",
+        allow_negative_numbers = true
+    )]
     half_power: Option<Vec<f64>>,
     /// A measured FRF as CSV (columns frequency_hz and amplitude, or the first two
     /// columns): f_n and ζ from its peak and half-power points.
@@ -62,8 +78,11 @@ struct CalibrateArgs {
     json: bool,
 }
 
+/// Largest FRF table read, bytes (a measured FRF is a few thousand rows).
+const MAX_FRF_BYTES: u64 = 64 << 20;
+
 fn read_frf(path: &std::path::Path) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
-    let text = std::fs::read_to_string(path)
+    let text = feeddiag::limits::read_to_string_bounded(path, MAX_FRF_BYTES, "an FRF table")
         .with_context(|| format!("cannot read FRF file '{}'", path.display()))?;
     let mut lines = text
         .lines()
@@ -120,6 +139,12 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
         calibrate, frf_modal, half_power_damping, FitParameter, ModalTarget,
     };
     let m = c.machine.machine()?;
+    if let Some(input) = &c.machine.machine {
+        super::paths::refuse_same(&c.output, input, "-o", "--machine")?;
+    }
+    if let Some(frf) = &c.frf {
+        super::paths::refuse_same(&c.output, frf, "-o", "--frf")?;
+    }
     let (fn_hz, zeta) = if let Some(path) = &c.frf {
         let (f, a) = read_frf(path)?;
         let (fp, z) = frf_modal(&f, &a).with_context(|| format!("FRF '{}'", path.display()))?;
@@ -154,13 +179,20 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
     } else {
         c.fit.iter().map(|s| s.parse()).collect::<Result<_, _>>()?
     };
+    if let (Some(z), false) = (zeta, fit.contains(&FitParameter::Damping)) {
+        anyhow::bail!(
+            "a damping ratio ({z:.5}, from --damping-ratio, --half-power or --frf) is given but --fit {} does not fit damping: add damping to --fit, or drop the ratio",
+            c.fit.join(",")
+        );
+    }
     let target = ModalTarget {
         natural_frequency_hz: fn_hz,
         damping_ratio: zeta,
         mode: c.mode - 1,
         nut_position_m: m.screw.nut_start_m,
     };
-    let cal = calibrate(&m, &target, &fit)?;
+    let cal = calibrate(&m, &target, &fit)
+        .with_context(|| format!("calibrating '{}' to mode {} at {fn_hz} Hz", m.name, c.mode))?;
     let text = format!(
         "# Calibrated by `feeddiag machine calibrate` to mode {} at {} Hz{}.\n# Fitted: {}\n{}",
         c.mode,
@@ -169,7 +201,7 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
             .unwrap_or_default(),
         cal.fitted
             .iter()
-            .map(|f| format!("{:?} {} -> {}", f.parameter, f.before, f.after))
+            .map(|f| format!("{} {} -> {}", fit_name(f.parameter), f.before, f.after))
             .collect::<Vec<_>>()
             .join(", "),
         cal.machine.to_toml()
@@ -178,14 +210,22 @@ fn calibrate(c: &CalibrateArgs) -> anyhow::Result<()> {
     if c.json {
         return print_json(&cal);
     }
-    println!(
+    outln!(
         "mode {}: {:.4} Hz, ζ = {:.5} -> {}",
         c.mode,
         cal.natural_frequency_hz,
         cal.damping_ratio,
         c.output.display()
-    );
+    )?;
     Ok(())
+}
+
+/// A fitted parameter as `--fit` spells it.
+fn fit_name(p: feeddiag::machine::calibrate::FitParameter) -> String {
+    serde_json::to_value(p)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{p:?}").to_lowercase())
 }
 
 #[derive(Serialize)]
@@ -218,8 +258,18 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     }
     let m = a.machine.machine()?;
     let w = a.speed.rad_s(16.0);
-    if !(w.is_finite() && w >= 0.0) {
-        anyhow::bail!("--speed {w}: expected a finite speed >= 0 rad/s");
+    // The model's range of motor speeds (`Problem::validate_operating`'s, as `simulate`
+    // checks it).
+    let (lo, hi) = (0.0, 2000.0);
+    if !(w.is_finite() && (lo..=hi).contains(&w)) {
+        let flag = if a.speed.rpm.is_some() {
+            "--rpm"
+        } else {
+            "--speed"
+        };
+        anyhow::bail!(
+            "{flag}: a motor speed of {w} rad/s (expected a speed in [{lo}, {hi}] rad/s)"
+        );
     }
     let d = Derived::new(&m)?;
     let modal = d.modal(&m, m.screw.nut_start_m)?;
@@ -246,35 +296,39 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     if a.json {
         return print_json(&r);
     }
-    println!("{}", m.name);
-    println!(
+    outln!("{}", m.name)?;
+    outln!(
         "  at ω_n = {w} rad/s: BPFO {:.4} Hz, BPFI {:.4} Hz, BSF {:.4} Hz, FTF {:.4} Hz",
-        ff.bpfo_hz, ff.bpfi_hz, ff.bsf_hz, ff.ftf_hz
-    );
-    println!(
+        ff.bpfo_hz,
+        ff.bpfi_hz,
+        ff.bsf_hz,
+        ff.ftf_hz
+    )?;
+    outln!(
         "  Hertz constants: K_b = {:.4e} N/m^1.5, K_n = {:.4e} N/m^1.5",
-        d.k_bearing, d.k_nut
-    );
-    println!(
+        d.k_bearing,
+        d.k_nut
+    )?;
+    outln!(
         "  preload deflections: x_b0 = {:.4} µm, x_n0 = {:.4} µm (per ball {:.4} µm, {:.4} µm)",
         d.x_b0_m * 1e6,
         d.x_n0_m * 1e6,
         d.delta_b0_m * 1e6,
         d.delta_n0_m * 1e6
-    );
-    println!(
+    )?;
+    outln!(
         "  linear stiffness at X = {} m: bearing {:.4e}, screw {:.4e}, nut {:.4e} N/m",
         modal.nut_position_m,
         modal.k_bearing_linear_n_per_m,
         modal.k_screw_n_per_m,
         modal.k_nut_linear_n_per_m
-    );
+    )?;
     for (f, z) in modal
         .natural_frequencies_hz
         .iter()
         .zip(&modal.damping_ratios)
     {
-        println!("  mode: {f:.2} Hz, ζ = {z:.5}");
+        outln!("  mode: {f:.2} Hz, ζ = {z:.5}")?;
     }
     Ok(())
 }

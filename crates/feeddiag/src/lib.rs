@@ -21,6 +21,7 @@ pub mod documents;
 pub mod features;
 pub mod io;
 pub mod library;
+pub mod limits;
 pub mod machine;
 pub mod model;
 pub mod noise;
