@@ -16,6 +16,11 @@
 //! [`StreamingDiagnoser::finish`] (so a 0.3 s file still gets a diagnosis); otherwise the
 //! samples after the last complete window are not analysed (the summary counts them).
 //!
+//! # Gaps
+//! A stream that loses samples upstream (a gap in its blocks' times) can restart its
+//! windows at the first sample after the gap ([`StreamingDiagnoser::restart`]): the samples
+//! of the window in progress are dropped, the running estimate goes on.
+//!
 //! # Memory
 //! A ring buffer of one window, one window record, the estimator's plans (built once), and
 //! per fault class a tally and the best window's estimate: nothing grows with the
@@ -372,6 +377,9 @@ pub struct StreamingDiagnoser<E: WindowEstimator> {
     window: Record,
     total: u64,
     next_start: u64,
+    /// One past the last sample of the last completed window, or where the windows were
+    /// last restarted ([`StreamingDiagnoser::restart`]).
+    analysed_end: u64,
     windows: u64,
     tallies: Vec<Tally<E::Estimate>>,
     finished: bool,
@@ -480,6 +488,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             window: Record::new(vec![0.0; window_len], wmeta),
             total: 0,
             next_start: 0,
+            analysed_end: 0,
             windows: 0,
             tallies: Vec::new(),
             finished: false,
@@ -505,6 +514,21 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
     /// The estimator (for its last analysis, say).
     pub fn estimator(&self) -> &E {
         &self.estimator
+    }
+
+    /// Restart the windows after a gap in the stream (samples lost upstream): a window
+    /// that straddled the gap would join two stretches of signal, so the samples pushed
+    /// after the last completed window (or the last restart) are dropped, and the next
+    /// window starts with the next sample pushed, whose time is `start_time_s`. Windows
+    /// keep their numbering, `start_sample` keeps counting the samples pushed, and the
+    /// running estimate keeps its tallies (the machine did not change). Returns how many
+    /// samples were dropped. Used by `feeddiag serve` on a gap in the blocks' times.
+    pub fn restart(&mut self, start_time_s: f64) -> u64 {
+        let dropped = self.total.saturating_sub(self.analysed_end);
+        self.next_start = self.total;
+        self.analysed_end = self.total;
+        self.start_time_s = start_time_s - self.total as f64 / self.sample_rate_hz;
+        dropped
     }
 
     /// Push a chunk of samples (any length, 0 included); returns the windows completed by
@@ -558,6 +582,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
             if self.total == end {
                 sink(self.emit(self.next_start, self.window_len)?);
                 self.next_start += self.hop as u64;
+                self.analysed_end = end;
             }
         }
         Ok(())
@@ -660,11 +685,12 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         if self.total == 0 {
             return Err(StreamError::Empty);
         }
-        if self.windows > 0 {
+        if self.windows > 0 || self.total == self.next_start {
             return Ok(Vec::new());
         }
-        // total < window_len: the whole stream is in ring[..total].
-        let len = usize::try_from(self.total).unwrap_or(self.window_len);
+        // Fewer than window_len samples since the (re)start: they are ring positions
+        // next_start..total.
+        let len = usize::try_from(self.total - self.next_start).unwrap_or(self.window_len);
         let est = self
             .estimator
             .replan(len)
@@ -678,7 +704,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         // reports the analysis of this last window.
         self.estimator = est;
         self.short_window = true;
-        let r = self.emit(0, len);
+        let r = self.emit(self.next_start, len);
         Ok(vec![r?])
     }
 
@@ -757,8 +783,7 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
         let covered = if self.short_window || self.windows == 0 {
             self.total
         } else {
-            // The last window started at next_start - hop.
-            (self.next_start - self.hop as u64) + self.window_len as u64
+            self.analysed_end
         };
         StreamSummary {
             samples: self.total,
@@ -867,6 +892,43 @@ mod tests {
         d.push(&[1.0; 7]).unwrap();
         let e = d.push(&[1.0, f64::NAN]).unwrap_err();
         assert!(matches!(e, StreamError::NonFinite { index: 8, .. }), "{e}");
+    }
+
+    #[test]
+    fn restart_drops_the_window_in_progress_and_keeps_the_running_estimate() {
+        // 10 Hz, windows of 10 samples, hop 5.
+        let mut d = diag(1.0, 0.5);
+        let x: Vec<f64> = (0..17).map(f64::from).collect();
+        let first = d.push(&x).unwrap(); // windows from samples 0 and 5
+        assert_eq!(first.len(), 2);
+        // Samples 15, 16 were after the last window's end: dropped.
+        assert_eq!(d.restart(100.0), 2);
+        let y: Vec<f64> = (0..12).map(|i| -1.0 - f64::from(i)).collect();
+        let after = d.push(&y).unwrap(); // one window, from the first sample after the gap
+        assert_eq!(after.len(), 1);
+        let w = &after[0];
+        assert_eq!((w.window, w.start_sample), (2, 17));
+        assert_eq!(w.estimate.first, -1.0);
+        assert!((w.start_time_s - 100.0).abs() < 1e-12, "{}", w.start_time_s);
+        assert_eq!(w.running.windows, 3);
+        assert_eq!(d.running().classes.len(), 2);
+        // Two samples after that window's end are the tail.
+        assert_eq!(d.summary().unanalysed_tail_samples, 2);
+        // A restart before the first window: the short window at the end holds only the
+        // samples after it.
+        let mut e = diag(1.0, 0.5);
+        e.push(&[5.0; 4]).unwrap();
+        assert_eq!(e.restart(3.0), 4);
+        e.push(&[-2.0, -3.0, -4.0]).unwrap();
+        let r = e.finish().unwrap();
+        assert_eq!(r.len(), 1);
+        assert_eq!((r[0].estimate.len, r[0].estimate.first), (3, -2.0));
+        assert!((r[0].start_time_s - 3.0).abs() < 1e-12);
+        // Nothing after a restart: nothing to finish.
+        let mut f = diag(1.0, 0.5);
+        f.push(&[1.0; 3]).unwrap();
+        f.restart(1.0);
+        assert!(f.finish().unwrap().is_empty());
     }
 
     #[test]
