@@ -59,6 +59,9 @@ enum Command {
     Library(library::Args),
     /// Score the library matcher on simulated cases off the grid nodes.
     Eval(eval::Args),
+    /// A monitoring service on MQTT: many sensors diagnosed continuously, results
+    /// published (see `feeddiag serve --help` and the README's MQTT section).
+    Serve(crate::serve::Args),
 }
 
 /// An error that is the engine's fault, not the input's: exit status 3.
@@ -120,5 +123,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Convert(args) => convert::run(&args),
         Command::Library(a) => library::run(&a),
         Command::Eval(a) => eval::run(&a),
+        Command::Serve(a) => crate::serve::run(&a),
     }
 }
