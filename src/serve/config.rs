@@ -146,7 +146,7 @@ pub enum Method {
 /// Where a sensor's shaft speed comes from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Speed {
-    /// Fixed, rad/s.
+    /// Fixed: the shaft frequency, Hz.
     Fixed(f64),
     /// The latest value published on this topic.
     Topic(String),
@@ -575,8 +575,12 @@ fn check_sensor(
         bail!("sample_rate_hz is missing (expected it with format = \"f32le\": raw samples carry no rate)");
     }
     let speed = match (r.speed_rad_s, r.rpm, r.speed_topic) {
-        (Some(w), None, None) => Speed::Fixed(positive("speed_rad_s", w)?),
-        (None, Some(rpm), None) => Speed::Fixed(positive("rpm", rpm)? * std::f64::consts::PI / 30.0),
+        // Shaft frequencies computed as the command line computes them from --speed and
+        // --rpm, so that the same speed gives the same bytes.
+        (Some(w), None, None) => {
+            Speed::Fixed(positive("speed_rad_s", w)? / (2.0 * std::f64::consts::PI))
+        }
+        (None, Some(rpm), None) => Speed::Fixed(positive("rpm", rpm)? / 60.0),
         (None, None, Some(t)) => Speed::Topic(topic("speed_topic", &t)?),
         (None, None, None) => bail!("no shaft speed (expected speed_rad_s = W, rpm = R, or speed_topic = \"TOPIC\": the blocks carry none)"),
         _ => bail!("more than one of speed_rad_s, rpm and speed_topic (expected one)"),
@@ -691,10 +695,7 @@ rpm = 1797
         assert_eq!((c.broker.host.as_str(), c.broker.port), ("127.0.0.1", 1883));
         assert_eq!(c.broker.password.as_deref(), Some("secret"));
         assert_eq!(c.status_topic(), "feeddiag/feeddiag-line3/status");
-        assert_eq!(
-            c.sensors[0].speed,
-            Speed::Fixed(1797.0 * std::f64::consts::PI / 30.0)
-        );
+        assert_eq!(c.sensors[0].speed, Speed::Fixed(1797.0 / 60.0));
     }
 
     #[test]

@@ -79,7 +79,7 @@ fn load_libraries(cfg: &ServiceConfig) -> Result<Vec<Arc<SignatureLibrary>>> {
 fn probe(cfg: &ServiceConfig, libs: &[Arc<SignatureLibrary>]) -> Result<()> {
     for s in &cfg.sensors {
         let speed = match s.speed {
-            Speed::Fixed(w) => w,
+            Speed::Fixed(hz) => hz,
             // Its speed comes later; check the rest at the library's own grid.
             Speed::Topic(_) => continue,
         };
@@ -93,7 +93,7 @@ fn probe(cfg: &ServiceConfig, libs: &[Arc<SignatureLibrary>]) -> Result<()> {
             .unwrap_or(10_000.0);
         let mut meta = RecordMeta::new(rate, &s.name);
         meta.units = Units::Unknown;
-        let shaft_hz = speed / (2.0 * std::f64::consts::PI);
+        let shaft_hz = speed;
         let r = match &s.method {
             Method::Library {
                 freq_hz,

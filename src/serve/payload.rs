@@ -143,8 +143,8 @@ pub fn non_finite(samples: &[f64]) -> Option<(usize, f64)> {
         .map(|(i, &v)| (i, v))
 }
 
-/// A shaft speed payload, in rad/s: a bare number (rad/s, as `speed_rad_s`), or an object
-/// with one of `speed_rad_s`, `rpm`, `shaft_speed_hz`.
+/// A shaft speed payload, returned as the shaft frequency in Hz: a bare number (rad/s, as
+/// `speed_rad_s`), or an object with one of `speed_rad_s`, `rpm`, `shaft_speed_hz`.
 ///
 /// # Errors
 /// Not a number or such an object, or a speed that is not finite and positive.
@@ -154,13 +154,13 @@ pub fn decode_speed(data: &[u8]) -> Result<f64, String> {
         format!("not a number or JSON object ({e}; expected e.g. 16.0 or {{\"rpm\": 1797}})")
     })?;
     let w = match &v {
-        Value::Number(n) => n.as_f64(),
+        Value::Number(n) => n.as_f64().map(|w| w / (2.0 * std::f64::consts::PI)),
         Value::Object(o) => {
             let get = |k: &str| o.get(k).and_then(Value::as_f64);
             match (get("speed_rad_s"), get("rpm"), get("shaft_speed_hz")) {
-                (Some(w), _, _) => Some(w),
-                (None, Some(r), _) => Some(r * std::f64::consts::PI / 30.0),
-                (None, None, Some(f)) => Some(f * 2.0 * std::f64::consts::PI),
+                (Some(w), _, _) => Some(w / (2.0 * std::f64::consts::PI)),
+                (None, Some(r), _) => Some(r / 60.0),
+                (None, None, Some(f)) => Some(f),
                 _ => {
                     return Err(
                         "an object without a numeric speed_rad_s, rpm or shaft_speed_hz".into(),
@@ -171,8 +171,11 @@ pub fn decode_speed(data: &[u8]) -> Result<f64, String> {
         _ => None,
     };
     match w {
-        Some(w) if w.is_finite() && w > 0.0 => Ok(w),
-        Some(w) => Err(format!("speed {w} rad/s (expected a finite speed > 0)")),
+        Some(f) if f.is_finite() && f > 0.0 => Ok(f),
+        Some(f) => Err(format!(
+            "speed {} rad/s (expected a finite speed > 0)",
+            f * 2.0 * std::f64::consts::PI
+        )),
         None => Err("not a number (expected the shaft speed in rad/s)".into()),
     }
 }
@@ -224,10 +227,11 @@ mod tests {
         assert!(decode_f32le(&data[..7], 10.0)
             .unwrap_err()
             .contains("7 bytes"));
-        assert_eq!(decode_speed(b"16.0").unwrap(), 16.0);
-        assert!(
-            (decode_speed(br#"{"rpm": 60}"#).unwrap() - 2.0 * std::f64::consts::PI).abs() < 1e-12
+        assert_eq!(
+            decode_speed(b"16.0").unwrap(),
+            16.0 / (2.0 * std::f64::consts::PI)
         );
+        assert!(decode_speed(br#"{"rpm": 60}"#).unwrap() == 1.0);
         assert!(decode_speed(b"-1").is_err());
         assert!(decode_speed(b"fast").is_err());
     }

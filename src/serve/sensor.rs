@@ -103,7 +103,8 @@ pub trait Outbox: Send + Sync {
     fn publish(&self, topic: &str, retain: bool, payload: Vec<u8>);
 }
 
-/// The latest speed of a `speed_topic`, rad/s (shared with the network thread).
+/// The latest speed of a `speed_topic`, as the shaft frequency in Hz (shared with the
+/// network thread).
 #[derive(Debug, Default)]
 pub struct SpeedCell(AtomicU64);
 
@@ -131,7 +132,7 @@ struct Session {
     diag: Diag,
     rate: f64,
     units: Units,
-    speed_rad_s: f64,
+    shaft_hz: f64,
     /// Windows and samples of earlier sessions (window numbers go on across sessions).
     base_window: u64,
     base_sample: u64,
@@ -437,10 +438,10 @@ impl Sensor {
         self.push_block(block, data, restart, arrived);
     }
 
-    /// The shaft speed to diagnose at, rad/s (`None`: none known yet).
+    /// The shaft frequency to diagnose at, Hz (`None`: none known yet).
     fn current_speed(&self) -> Option<f64> {
         match &self.cfg.speed {
-            Speed::Fixed(w) => Some(*w),
+            Speed::Fixed(hz) => Some(*hz),
             Speed::Topic(_) => self.speed.get(),
         }
     }
@@ -455,7 +456,7 @@ impl Sensor {
             .unwrap_or(Units::Unknown);
         meta.start_time_s = t_s;
         meta.source = self.cfg.input_topic.clone();
-        let shaft_hz = speed / (2.0 * std::f64::consts::PI);
+        let shaft_hz = speed;
         let (diag, warnings) = match &self.cfg.method {
             Method::Library {
                 freq_hz,
@@ -500,7 +501,7 @@ impl Sensor {
             diag,
             rate: block.sample_rate_hz,
             units: meta.units,
-            speed_rad_s: speed,
+            shaft_hz: speed,
             base_window: self.done_windows,
             base_sample: self.done_samples,
             warnings,
@@ -540,10 +541,12 @@ impl Sensor {
                     Method::Library { .. } => LIBRARY_SPEED_TOLERANCE,
                     Method::Bearing { .. } => BEARING_SPEED_TOLERANCE,
                 };
-                if (speed - s.speed_rad_s).abs() > tol * s.speed_rad_s {
+                if (speed - s.shaft_hz).abs() > tol * s.shaft_hz {
+                    let tau = 2.0 * std::f64::consts::PI;
                     Some(Some(format!(
-                        "shaft speed now {speed} rad/s (was {} rad/s): a new running estimate at the new operating point",
-                        s.speed_rad_s
+                        "shaft speed now {:.4} rad/s (was {:.4} rad/s): a new running estimate at the new operating point",
+                        speed * tau,
+                        s.shaft_hz * tau
                     )))
                 } else if s.rate != block.sample_rate_hz {
                     Some(Some(format!(
@@ -688,6 +691,7 @@ impl Sensor {
         self.st()
             .samples
             .fetch_add(block.samples.len() as u64, Ordering::Relaxed);
+        SensorStats::bump(&self.st().blocks);
         let state = if docs.is_empty() {
             None
         } else {

@@ -25,6 +25,8 @@ pub struct SensorStats {
     pub messages: AtomicU64,
     /// Samples pushed into the diagnosis.
     pub samples: AtomicU64,
+    /// Blocks pushed into the diagnosis.
+    pub blocks: AtomicU64,
     /// Windows published.
     pub windows: AtomicU64,
     /// Gaps in the blocks' times (each restarts the window).
@@ -106,6 +108,7 @@ impl SensorStats {
         json!({
             "messages": get(&self.messages),
             "samples": get(&self.samples),
+            "blocks": get(&self.blocks),
             "windows": get(&self.windows),
             "gaps": get(&self.gaps),
             "rejects": get(&self.rejects),
