@@ -240,8 +240,8 @@ fn a_broker_restart_mid_replay_loses_no_window_and_duplicates_none() {
     let mut p = Publisher::new(&broker, "replayer");
     // Interleave the two sensors' blocks; restart the broker after 40 of them.
     let mut all: Vec<(&str, &Vec<u8>)> = Vec::new();
-    for k in 0..brg_msgs.len() {
-        all.push(("plant/brg/vibration", &brg_msgs[k].1));
+    for (k, b) in brg_msgs.iter().enumerate() {
+        all.push(("plant/brg/vibration", &b.1));
         if let Some(m) = lib_msgs.get(k) {
             all.push(("plant/lib/vibration", &m.1));
         }

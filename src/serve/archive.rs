@@ -2,7 +2,8 @@
 //! (on `/vibration/<sensor>`, one message per block, at the block's own time, so gaps stay
 //! visible) and the windows diagnosed (on `/diagnosis`, the window documents), in files
 //! `<archive_dir>/<sensor>/<sensor>-<UTC time of the first block>-<n>.mcap`, rotated when a
-//! file reaches `service.archive_max_bytes`.
+//! file reaches `service.archive_max_bytes` (checked as the writer's zstd chunks of about
+//! 1 MiB of JSON reach the disk, so a file ends at the first chunk past the size).
 //!
 //! Each file is written as `.<name>.tmp-<pid>` beside its final name and renamed into place
 //! when it is closed (rotation, shutdown): a file under its final name is always complete.
@@ -247,8 +248,17 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut a = Archive::new(dir.path(), "axis", 1 << 16).unwrap();
         let meta = RecordMeta::new(1000.0, "axis");
-        let x: Vec<f64> = (0..1000).map(|i| (i as f64 * 0.1).sin()).collect();
+        let mut s = 1u64;
         for k in 0..200u64 {
+            // Noise: it does not compress away, so the files reach their size.
+            let x: Vec<f64> = (0..1000)
+                .map(|_| {
+                    s = s
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    (s >> 11) as f64 / (1u64 << 53) as f64
+                })
+                .collect();
             assert!(a
                 .block(&meta, i128::from(k) * 1_000_000_000, k * 1000, &x)
                 .is_none());

@@ -487,8 +487,7 @@ fn check(raw: RawConfig, path: &Path, dir: &Path) -> Result<ServiceConfig> {
     let mut outputs: BTreeMap<String, String> = BTreeMap::new();
     for (i, r) in raw.sensor.into_iter().enumerate() {
         let key = format!("sensor[{i}] '{}'", r.name);
-        let sensor =
-            check_sensor(r, &key, dir, &mut libraries).with_context(|| format!("{key}"))?;
+        let sensor = check_sensor(r, &key, dir, &mut libraries).with_context(|| key.clone())?;
         if !names.insert(sensor.name.clone()) {
             bail!(
                 "{key}.name: another sensor is also called '{}' (expected unique names)",
@@ -546,7 +545,6 @@ fn check_sensor(
     dir: &Path,
     libraries: &mut Vec<PathBuf>,
 ) -> Result<SensorConfig> {
-    let _ = key;
     if r.name.is_empty()
         || r.name.len() > 64
         || !r

@@ -116,7 +116,7 @@ pub fn decode_f32le(data: &[u8], sample_rate_hz: f64) -> Result<Block, String> {
     if data.is_empty() {
         return Err("empty payload (expected little-endian f32 samples)".into());
     }
-    if data.len() % 4 != 0 {
+    if !data.len().is_multiple_of(4) {
         return Err(format!(
             "{} bytes is not a whole number of 4-byte little-endian f32 samples",
             data.len()

@@ -120,6 +120,8 @@ impl SpeedCell {
     }
 }
 
+// One per sensor, moved rarely: the size difference does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Diag {
     Library {
         diag: StreamingDiagnoser<Matcher>,
