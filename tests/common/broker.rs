@@ -260,6 +260,11 @@ impl Broker {
         }
     }
 
+    /// The broker's process id.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
     /// `mqtt://127.0.0.1:PORT`.
     pub fn url(&self) -> String {
         format!("mqtt://127.0.0.1:{}", self.port)
@@ -366,6 +371,7 @@ fn drive(
 /// Subscribes to topic filters (QoS 1, persistent session) and keeps every message.
 pub struct Collector {
     msgs: Arc<Mutex<Vec<Msg>>>,
+    arrivals: Arc<Mutex<Vec<Instant>>>,
     client: Client,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
@@ -376,6 +382,7 @@ impl Collector {
     pub fn new(broker: &Broker, id: &str, filters: &[&str]) -> Collector {
         let (client, conn) = Client::new(client_options(broker, id), 1000);
         let msgs = Arc::new(Mutex::new(Vec::new()));
+        let arrivals = Arc::new(Mutex::new(Vec::new()));
         let stop = Arc::new(AtomicBool::new(false));
         let filters: Vec<Filter> = filters
             .iter()
@@ -384,6 +391,7 @@ impl Collector {
         let subscribed = Arc::new(AtomicBool::new(false));
         let thread = {
             let (msgs, c, sub) = (Arc::clone(&msgs), client.clone(), Arc::clone(&subscribed));
+            let times = Arc::clone(&arrivals);
             drive(conn, Arc::clone(&stop), move |ev| match ev {
                 Event::Incoming(Packet::ConnAck(_)) => {
                     let _ = c.try_subscribe_many(filters.clone());
@@ -408,6 +416,7 @@ impl Collector {
         }
         Collector {
             msgs,
+            arrivals,
             client,
             stop,
             thread: Some(thread),
@@ -417,6 +426,13 @@ impl Collector {
     /// Every message so far.
     pub fn messages(&self) -> Vec<Msg> {
         self.msgs.lock().unwrap().clone()
+    }
+
+    /// Every message so far with the instant it arrived.
+    pub fn timed(&self) -> Vec<(Msg, Instant)> {
+        let m = self.msgs.lock().unwrap();
+        let t = self.arrivals.lock().unwrap();
+        m.iter().cloned().zip(t.iter().copied()).collect()
     }
 
     /// The messages on `topic` so far.
@@ -564,7 +580,13 @@ impl Service {
     pub fn start(config: &Path) -> Service {
         let stderr = config.with_extension(format!("stderr-{}", free_port()));
         let err = std::fs::File::create(&stderr).unwrap();
-        let child = Command::new(env!("CARGO_BIN_EXE_feeddiag"))
+        // Integration tests know the binary; the load example is told (or finds the
+        // release build).
+        let exe = option_env!("CARGO_BIN_EXE_feeddiag")
+            .map(String::from)
+            .or_else(|| std::env::var("FEEDDIAG").ok())
+            .unwrap_or_else(|| "target/release/feeddiag".into());
+        let child = Command::new(exe)
             .args(["serve", "--config"])
             .arg(config)
             .stdin(Stdio::null())
@@ -599,6 +621,11 @@ impl Service {
             );
             std::thread::sleep(Duration::from_millis(20));
         }
+    }
+
+    /// Its process id.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().expect("running").id()
     }
 
     /// SIGTERM, and wait for it to exit.
