@@ -137,6 +137,11 @@ pub fn options(cfg: &ServiceConfig) -> Result<MqttOptions> {
             true,
             None,
         ));
+    // Window documents are small and latency matters: no Nagle delay (which, against
+    // the peer's delayed acknowledgements, holds a small write for ~40 ms).
+    let mut net = rumqttc::NetworkOptions::new();
+    net.set_tcp_nodelay(true);
+    o.set_network_options(net);
     if let (Some(u), Some(p)) = (&b.username, &b.password) {
         o.set_credentials(u.clone(), p.clone());
     } else if let Some(u) = &b.username {

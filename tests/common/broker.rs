@@ -188,7 +188,8 @@ impl Broker {
              max_inflight_messages 100\n\
              log_dest file {}\n\
              log_type error\nlog_type warning\nlog_type notice\nlog_type information\n\
-             connection_messages true\n",
+             connection_messages true\n\
+             set_tcp_nodelay true\n",
             d.display(),
             d.join("mosquitto.log").display()
         );
@@ -322,6 +323,9 @@ pub fn client_options(broker: &Broker, id: &str) -> MqttOptions {
         .set_session_expiry_interval(Some(3600))
         .set_keep_alive(Duration::from_secs(5))
         .set_max_packet_size(Some(64 << 20));
+    let mut net = rumqttc::NetworkOptions::new();
+    net.set_tcp_nodelay(true);
+    o.set_network_options(net);
     if let Some((u, p)) = &broker.login {
         o.set_credentials(u.clone(), p.clone());
     }
@@ -397,12 +401,16 @@ impl Collector {
                     let _ = c.try_subscribe_many(filters.clone());
                 }
                 Event::Incoming(Packet::SubAck(_)) => sub.store(true, Ordering::Relaxed),
-                Event::Incoming(Packet::Publish(p)) => msgs.lock().unwrap().push(Msg {
-                    topic: String::from_utf8_lossy(&p.topic).into_owned(),
-                    payload: p.payload.to_vec(),
-                    dup: p.dup,
-                    retain: p.retain,
-                }),
+                Event::Incoming(Packet::Publish(p)) => {
+                    let mut m = msgs.lock().unwrap();
+                    times.lock().unwrap().push(Instant::now());
+                    m.push(Msg {
+                        topic: String::from_utf8_lossy(&p.topic).into_owned(),
+                        payload: p.payload.to_vec(),
+                        dup: p.dup,
+                        retain: p.retain,
+                    })
+                }
                 _ => {}
             })
         };
