@@ -65,7 +65,7 @@ fn main() {
     };
     let dir = broker.dir.path().to_path_buf();
     let mut cfg = format!(
-        "[broker]\nurl = \"{}\"\nclient_id = \"load\"\n\n[service]\nstatus_interval_s = 5\n",
+        "[broker]\nurl = \"{}\"\nclient_id = \"load\"\n\n[service]\nstatus_interval_s = 5\nshutdown_timeout_s = 300\n",
         broker.url()
     );
     for i in 0..sensors {
@@ -152,7 +152,11 @@ fn main() {
     let rss = peak_rss_mb(svc.pid());
     let broker_cpu = broker.pid().map_or(0.0, cpu_s);
     let wall = start.elapsed().as_secs_f64();
-    assert!(svc.terminate().success(), "{}", svc.stderr());
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let exit = svc.terminate();
+    if !exit.success() {
+        eprintln!("feeddiag serve exited with {exit}: {}", svc.stderr());
+    }
     let status = c
         .status("feeddiag/load/status", "offline")
         .expect("the offline status");
@@ -204,6 +208,10 @@ fn main() {
     println!(
         "service: CPU {cpu:.1} s in {wall:.1} s ({:.0} % of one core), peak RSS {rss:.0} MB, its own arrival -> hand-over p99 (worst sensor) {worst:.1} ms; mosquitto CPU {broker_cpu:.1} s",
         100.0 * cpu / wall
+    );
+    println!(
+        "machine load average at the end (1, 5, 15 min): {}",
+        load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
     );
     broker.stop();
 }

@@ -194,6 +194,8 @@ pub struct Sensor {
     timing: Option<Timing>,
     /// f32le: the stream must restart at the next block.
     restart_next: bool,
+    /// f32le: the time of the next sample of the stream.
+    f32_next_s: Option<f64>,
     recent: VecDeque<u64>,
     archive: Option<Arc<Mutex<Archive>>>,
     waiting_warned: bool,
@@ -277,6 +279,7 @@ impl Sensor {
             session: None,
             timing: None,
             restart_next: false,
+            f32_next_s: None,
             recent: VecDeque::new(),
             archive: archive.map(|a| Arc::new(Mutex::new(a))),
             waiting_warned: false,
@@ -526,10 +529,14 @@ impl Sensor {
         };
         // The block's time: its own (json), else from its arrival (f32le, first block or
         // after a hole), else it follows the stream.
-        let t_s = match block.t_ns {
-            Some(t) => t as f64 / 1e9,
-            None => unix_now_s() - n as f64 / block.sample_rate_hz,
+        let t_s = match (block.t_ns, self.f32_next_s) {
+            (Some(t), _) => t as f64 / 1e9,
+            (None, Some(next)) if restart.is_none() && self.session.is_some() => next,
+            (None, _) => unix_now_s() - n as f64 / block.sample_rate_hz,
         };
+        if block.t_ns.is_none() {
+            self.f32_next_s = Some(t_s + n as f64 / block.sample_rate_hz);
+        }
         let units = block
             .units
             .as_deref()
