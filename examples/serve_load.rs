@@ -81,7 +81,11 @@ fn main() {
         ));
     }
     let cfg = write(&dir, "load.toml", &cfg);
-    let c = Collector::new(&broker, "load-collector", &["load/+/diagnosis", "feeddiag/load/status"]);
+    let c = Collector::new(
+        &broker,
+        "load-collector",
+        &["load/+/diagnosis", "feeddiag/load/status"],
+    );
     let mut svc = Service::start(&cfg);
     c.wait("the service online", Duration::from_secs(60), |m| {
         m.iter().any(|m| m.topic == "feeddiag/load/status")
@@ -106,7 +110,9 @@ fn main() {
         let mut h = (i as u64 ^ (s as u64) << 40).wrapping_mul(0x9e37_79b9_7f4a_7c15);
         h ^= h >> 29;
         let noise = (h >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-        (2.0 * std::f64::consts::PI * 157.0 * t).sin() + 3.0 * (-(t / 0.0093).fract() * 400.0).exp() + noise
+        (2.0 * std::f64::consts::PI * 157.0 * t).sin()
+            + 3.0 * (-(t / 0.0093).fract() * 400.0).exp()
+            + noise
     };
     let blocks = (seconds * fs) as usize / block;
     let t0_ns = 1_800_000_000_000_000_000u64;
@@ -143,7 +149,12 @@ fn main() {
     let n_windows = ((blocks * block) as f64 / fs - 1.0) / 0.5 + 1.0;
     let want = n_windows.floor() as usize * sensors;
     let t_wait = Instant::now();
-    while c.messages().iter().filter(|m| m.topic.ends_with("/diagnosis")).count() < want
+    while c
+        .messages()
+        .iter()
+        .filter(|m| m.topic.ends_with("/diagnosis"))
+        .count()
+        < want
         && t_wait.elapsed() < Duration::from_secs(60)
     {
         std::thread::sleep(Duration::from_millis(50));
@@ -211,7 +222,10 @@ fn main() {
     );
     println!(
         "machine load average at the end (1, 5, 15 min): {}",
-        load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+        load.split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" ")
     );
     broker.stop();
 }

@@ -701,7 +701,27 @@ fn a_full_queue_drops_blocks_counted_and_sigterm_leaves_the_rest_to_the_next_run
     let n = |k: &str| a[k].as_u64().unwrap();
     assert_eq!(n("messages"), 30, "{s}");
     assert!(n("drops") > 0, "no block dropped with a queue of one: {s}");
-    assert!(n("gaps") > 0, "a dropped block is a gap: {s}");
+    // One more block, after the file's end, once the queue is empty: the blocks dropped
+    // lie before it, so the stream has a gap by then.
+    let x: Vec<f64> = (0..1024).map(|i| 1e-7 * (i as f64 * 0.3).sin()).collect();
+    let extra = serde_json::json!({
+        "timestamp": {"sec": 3, "nsec": 500_000_000},
+        "first_sample_index": 30_000,
+        "sample_rate_hz": 10000.0,
+        "units": "m",
+        "samples": x,
+    });
+    p.publish("plant/lib/vibration", serde_json::to_vec(&extra).unwrap());
+    p.flush(LONG);
+    let s = status_of(&c, &status, |d| {
+        let a = &d["sensors"]["lib"];
+        let n = |k: &str| a[k].as_u64().unwrap_or(0);
+        n("blocks") + n("drops") + n("rejects") + n("duplicates") == 31
+    });
+    assert!(
+        s["sensors"]["lib"]["gaps"].as_u64() > Some(0),
+        "a dropped block is a gap: {s}"
+    );
     assert!(svc.terminate().success(), "{}", svc.stderr());
 
     // SIGTERM while blocks arrive: what the stopping service does not acknowledge, the
