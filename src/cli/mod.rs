@@ -162,7 +162,11 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    install_signal_cleanup();
+    // `serve` handles SIGTERM and SIGINT itself: it finishes the windows in hand, publishes
+    // them and closes its archives (each renamed into place) before it exits.
+    if !matches!(cli.command, Command::Serve(_)) {
+        install_signal_cleanup();
+    }
     let outcome = std::panic::catch_unwind(|| run(cli));
     match outcome {
         Ok(Ok(())) => ExitCode::SUCCESS,
