@@ -343,7 +343,10 @@ fn bad_flags_are_refused_naming_the_flag() {
             base("10000", "16", "200"),
             &["--freq 200", "outside the library's grid"],
         ),
-        (base("8000", "16", "120"), &["--fs 8000", "10000 Hz"]),
+        (
+            base("8000.0001", "16", "120"),
+            &["--fs 8000.0001", "10000 Hz", "cannot be resampled"],
+        ),
         (
             {
                 let mut a = base("10000", "16", "120");

@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 
 use super::common::print_json;
 use feeddiag::diagnose::eval::{EvalError, EvalReport, EvalSpec, Evaluation, OperatingDraw};
+use feeddiag::diagnose::matcher::Components;
 use feeddiag::library::SignatureLibrary;
 
 /// Score the library matcher on random simulated cases.
@@ -41,6 +42,22 @@ pub struct Args {
     /// Defects with a drop H(B, L) at least this deep, mm, count towards detection_rate.
     #[arg(long = "min-drop", value_name = "MM", default_value_t = 0.005)]
     pub min_drop_mm: f64,
+    /// Sample rate of the simulated records, Hz [default: the library's]; they are
+    /// resampled to the library's rate before matching.
+    #[arg(long, value_name = "HZ")]
+    pub fs: Option<f64>,
+    /// What the simulated records are: must be the library's quantity (displacement,
+    /// velocity or acceleration) [default: the library's].
+    #[arg(long, value_parser = ["displacement", "velocity", "acceleration"])]
+    pub quantity: Option<String>,
+    /// Order-line blocks matched: all the library holds, the raw-spectrum orders only,
+    /// or the squared-envelope orders only.
+    #[arg(long, default_value = "all", value_parser = ["all", "raw", "envelope"])]
+    pub components: String,
+    /// Match the raw orders of a velocity or acceleration library as they are, not
+    /// divided by (2πkf)^p.
+    #[arg(long)]
+    pub no_integrate: bool,
     /// Draw the estimated against the true lengths (SVG).
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
@@ -83,11 +100,21 @@ pub fn run(a: &Args) -> Result<()> {
     }
     let library = SignatureLibrary::load(&a.library)
         .with_context(|| format!("library '{}'", a.library.display()))?;
+    if let Some(q) = &a.quantity {
+        let lib = library.header().quantity.name();
+        if q != lib {
+            bail!(
+                "--quantity {q}: the library '{}' holds {lib} (build one with quantity = \"{q}\" in its grid's [simulation])",
+                a.library.display()
+            );
+        }
+    }
     // Each worker simulates one case at a time: the library's settle time and --windows
     // windows of its samples.
     let h = library.header();
-    let per_case = (h.grid.simulation.settle_s * h.sample_rate_hz
-        + a.windows as f64 * h.window_samples as f64)
+    let rate = a.fs.unwrap_or(h.sample_rate_hz);
+    let per_case = (h.grid.simulation.settle_s * rate
+        + a.windows as f64 * h.window_samples as f64 * rate / h.sample_rate_hz)
         * feeddiag::simulate::BYTES_PER_SAMPLE;
     let workers = a
         .threads
@@ -113,6 +140,13 @@ pub fn run(a: &Args) -> Result<()> {
         },
         windows: a.windows,
         min_drop_mm: a.min_drop_mm,
+        record_rate_hz: a.fs,
+        components: match a.components.as_str() {
+            "raw" => Components::Raw,
+            "envelope" => Components::Envelope,
+            _ => Components::All,
+        },
+        integrate: !a.no_integrate,
     };
     let eval = Evaluation::new(&library, spec).map_err(|e| match e {
         // A setting's own message names it (--windows, --cases, --snr).
@@ -149,6 +183,9 @@ fn print_summary(r: &EvalReport) -> Result<()> {
         },
         s.seed
     )?;
+    if let Some(fs) = s.record_rate_hz {
+        outln!("records at {fs} Hz, resampled to the library's rate before matching")?;
+    }
     outln!(
         "detection rate      {:.3} (drop >= {} mm, {} cases); all defects {:.3}",
         r.detection_rate,

@@ -126,7 +126,7 @@ fn session_error(
                 _ => format!("'{source}': sampled at {} Hz", meta.sample_rate_hz),
             };
             anyhow::anyhow!(
-                "{given}: the library's entries are at {library} Hz (resample, or use a library built at this rate)"
+                "{given}: cannot be resampled to the library's {library} Hz (rates must be whole multiples of 1 mHz whose ratio has at most 32768 phases); resample it, or use a library built at this rate"
             )
         }
         SessionError::Window { got, library } => {

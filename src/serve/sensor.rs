@@ -238,7 +238,7 @@ pub fn session_message(e: &SessionError, cfg: &SensorConfig) -> String {
             format!("{} = {value} (expected a finite value > 0)", key(*field))
         }
         SessionError::SampleRate { got, library } => format!(
-            "the blocks are sampled at {got} Hz: the library's entries are at {library} Hz (resample upstream, or use a library built at this rate)"
+            "the blocks are sampled at {got} Hz: cannot be resampled to the library's {library} Hz (rates must be whole multiples of 1 mHz whose ratio has at most 32768 phases; resample upstream, or use a library built at this rate)"
         ),
         SessionError::Window { got, library } => format!(
             "window_s = {got}: the library's entries are windows of {library} s (leave window_s out)"

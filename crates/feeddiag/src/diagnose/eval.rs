@@ -27,7 +27,9 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::matcher::{Estimate, MatchError, Matcher, OperatingPoint, SATURATION_DEPTH_MM};
+use super::matcher::{
+    Components, Estimate, MatchError, Matcher, MatcherConfig, OperatingPoint, SATURATION_DEPTH_MM,
+};
 use crate::defect::Profile;
 use crate::library::spec::point_seed;
 use crate::library::{DefectNode, DefectShape, Grid, LibraryError, SignatureLibrary};
@@ -61,6 +63,15 @@ pub struct EvalSpec {
     pub windows: usize,
     /// Defects at least this deep in drop H(B, L), mm, count towards `detection_rate`.
     pub min_drop_mm: f64,
+    /// Sample rate of the simulated records, Hz; `None`: the library's. Records at
+    /// another rate are resampled to the library's by the matcher
+    /// ([`crate::signal::resample`]).
+    pub record_rate_hz: Option<f64>,
+    /// The matcher's settings (blocks of order-line components, integration).
+    pub components: Components,
+    /// Integrate the raw orders of a velocity or acceleration library
+    /// ([`MatcherConfig::integrate`]).
+    pub integrate: bool,
 }
 
 impl Default for EvalSpec {
@@ -73,6 +84,9 @@ impl Default for EvalSpec {
             operating: OperatingDraw::Random,
             windows: 1,
             min_drop_mm: 0.005,
+            record_rate_hz: None,
+            components: Components::All,
+            integrate: true,
         }
     }
 }
@@ -273,8 +287,26 @@ impl Evaluation {
                 "library: the library holds no defect to evaluate".into(),
             ));
         }
-        let matcher =
-            Matcher::new(library).map_err(|source| EvalError::Match { index: 0, source })?;
+        if let Some(fs) = spec.record_rate_hz {
+            if !(fs.is_finite() && (100.0..=1e7).contains(&fs)) {
+                return Err(EvalError::Spec(format!(
+                    "fs {fs}: expected a sample rate of 100 Hz to 10 MHz"
+                )));
+            }
+            crate::signal::ResamplePlan::new(fs, header.sample_rate_hz).map_err(|e| {
+                EvalError::Spec(format!(
+                    "fs {fs}: cannot be resampled to the library's {} Hz ({e})",
+                    header.sample_rate_hz
+                ))
+            })?;
+        }
+        let config = MatcherConfig {
+            components: spec.components,
+            integrate: spec.integrate,
+            ..MatcherConfig::default()
+        };
+        let matcher = Matcher::with_config(library, config)
+            .map_err(|source| EvalError::Match { index: 0, source })?;
         Ok(Evaluation {
             grid,
             matcher,
@@ -378,6 +410,9 @@ impl Evaluation {
         let mut sim = self.grid.simulation_spec();
         let window = sim.duration_s;
         sim.duration_s = window * self.spec.windows as f64;
+        if let Some(fs) = self.spec.record_rate_hz {
+            sim.sample_rate_hz = fs;
+        }
         let quantity = self.grid.spec.simulation.quantity;
         let fail = |message: String| EvalError::Simulation { index, message };
         let traj = simulate(&problem, &sim).map_err(|e| fail(e.to_string()))?;
@@ -391,7 +426,14 @@ impl Evaluation {
             force_n: case.force_n,
             quantity,
         };
-        let n = self.grid.window_samples();
+        let n = matcher.window_samples_at(record.meta.sample_rate_hz);
+        if record.samples.len() < n * self.spec.windows {
+            return Err(fail(format!(
+                "{} samples simulated, {} windows of {n} expected",
+                record.samples.len(),
+                self.spec.windows
+            )));
+        }
         let windows: Vec<_> = (0..self.spec.windows)
             .map(|k| {
                 let mut w = record.clone();

@@ -63,8 +63,9 @@ pub enum SessionError {
         /// The fields missing.
         missing: Vec<RequestField>,
     },
-    /// The source is sampled at another rate than the library's entries.
-    #[error("sampled at {got} Hz: the library's entries are at {library} Hz (resample, or use a library built at this rate)")]
+    /// The source is sampled at a rate that cannot be resampled to the library's (not a
+    /// whole multiple of 1 mHz, or a ratio of too many phases).
+    #[error("sampled at {got} Hz: cannot be resampled to the library's {library} Hz (rates must be whole multiples of 1 mHz with a ratio L/M of at most 32768 phases); resample it, or use a library built at this rate")]
     SampleRate {
         /// The source's rate, Hz.
         got: f64,
@@ -225,11 +226,23 @@ pub fn library_session(
         .collect();
         return Err(SessionError::Incomplete { missing });
     };
+    // Another rate than the library's: every window is resampled to it (the matcher's
+    // anti-alias polyphase filter, crate::signal::resample) before its features.
     if (meta.sample_rate_hz - header.sample_rate_hz).abs() > 1e-9 * header.sample_rate_hz {
-        return Err(SessionError::SampleRate {
-            got: meta.sample_rate_hz,
-            library: header.sample_rate_hz,
-        });
+        if crate::signal::ResamplePlan::new(meta.sample_rate_hz, header.sample_rate_hz).is_err() {
+            return Err(SessionError::SampleRate {
+                got: meta.sample_rate_hz,
+                library: header.sample_rate_hz,
+            });
+        }
+        if meta.sample_rate_hz < header.sample_rate_hz {
+            warnings.push(format!(
+                "'{source}': sampled at {} Hz, below the library's {} Hz: it is upsampled, and the library's band above {} Hz is empty in it",
+                meta.sample_rate_hz,
+                header.sample_rate_hz,
+                0.5 * meta.sample_rate_hz
+            ));
+        }
     }
     let lib_window_s = header.window_samples as f64 / header.sample_rate_hz;
     if let Some(w) = request.window_s {
@@ -277,7 +290,11 @@ pub fn library_session(
         window_s: lib_window_s,
         hop_s: request.hop_s,
     };
-    let diagnoser = StreamingDiagnoser::new(meta.clone(), cfg, matcher.at(op))?;
+    let diagnoser = StreamingDiagnoser::new(
+        meta.clone(),
+        cfg,
+        matcher.at(op).at_rate(meta.sample_rate_hz),
+    )?;
     Ok(LibrarySession {
         diagnoser,
         operating_point: op,

@@ -24,6 +24,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::bands::{line_metric, LineMetric};
+use super::envelope_orders::EnvelopeOrderPlan;
 use super::orders::{OrderLine, OrderPlan};
 use super::series::{FaultSeries, HarmonicMetric, SeriesMetrics};
 use super::time::TimeFeatures;
@@ -84,6 +85,28 @@ pub struct FeatureConfig {
     /// Orders of BPFO measured in the raw spectrum ([`super::orders`]), 0 to 20; needs a
     /// bearing. Default 0 (none).
     pub orders: u32,
+    /// Orders of BPFO measured in the squared envelope of [`FeatureConfig::ses_band`]
+    /// ([`super::envelope_orders`]: the accelerometer's signature), 0 to 20; needs a
+    /// bearing and the band. Default 0 (none; not written, so that configurations
+    /// without it keep their bytes).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub ses_orders: u32,
+    /// The fixed demodulation band of the squared-envelope orders, Hz. Default `None`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ses_band: Option<Band>,
+    /// Measure the amplitude of the known excitation's line (`exc_line_amp`, the
+    /// matcher's level reference: the defect hardly changes it). Default false (not
+    /// written).
+    #[serde(skip_serializing_if = "is_false")]
+    pub excitation_line: bool,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 impl Default for FeatureConfig {
@@ -98,6 +121,9 @@ impl Default for FeatureConfig {
             prewhiten: false,
             envelope: EnvelopeKind::Squared,
             orders: 0,
+            ses_orders: 0,
+            ses_band: None,
+            excitation_line: false,
         }
     }
 }
@@ -116,6 +142,28 @@ impl FeatureConfig {
         }
         if self.orders > 20 {
             return bad("orders", f64::from(self.orders), "0 to 20");
+        }
+        if self.ses_orders > 20 {
+            return bad("ses_orders", f64::from(self.ses_orders), "0 to 20");
+        }
+        if self.ses_orders > 0 {
+            match self.ses_band {
+                None => {
+                    return bad(
+                        "ses_band",
+                        f64::NAN,
+                        "a band [low_hz, high_hz] for the squared-envelope orders",
+                    )
+                }
+                Some(b) => {
+                    if !(b.low_hz >= 0.0
+                        && b.high_hz > b.low_hz
+                        && b.high_hz <= 0.5 * sample_rate_hz)
+                    {
+                        return bad("ses_band high_hz", b.high_hz, "0 <= low < high <= fs/2");
+                    }
+                }
+            }
         }
         if !(0.0..=0.1).contains(&self.slip_tolerance) {
             return bad("slip_tolerance", self.slip_tolerance, "0 to 0.1");
@@ -180,6 +228,16 @@ pub struct Analysis {
     /// Noise standard deviation of one component of those lines (`NaN` unless
     /// configured).
     pub order_noise: f64,
+    /// Squared-envelope lines at the orders of BPFO (empty unless configured).
+    #[serde(skip)]
+    pub ses_orders: Vec<OrderLine>,
+    /// Noise standard deviation of one component of those lines (`NaN` unless
+    /// configured).
+    #[serde(skip)]
+    pub ses_noise: f64,
+    /// Amplitude of the known excitation's line (`NaN` unless configured and known).
+    #[serde(skip)]
+    pub excitation_line: f64,
 }
 
 /// All features of windows of one length and rate; built once per stream.
@@ -198,6 +256,10 @@ pub struct FeatureExtractor {
     envelope: EnvelopePlan,
     orders: Option<OrderPlan>,
     order_scratch: Vec<f64>,
+    ses: Option<EnvelopeOrderPlan>,
+    /// The plan of the excitation line when there is no order plan to share.
+    line_plan: Option<OrderPlan>,
+    line_scratch: Vec<OrderLine>,
     scratch: Vec<f64>,
     analysis: Analysis,
 }
@@ -273,13 +335,31 @@ impl FeatureExtractor {
             series,
             orders: Vec::with_capacity(config.orders as usize),
             order_noise: f64::NAN,
+            ses_orders: Vec::with_capacity(config.ses_orders as usize),
+            ses_noise: f64::NAN,
+            excitation_line: f64::NAN,
         };
         let orders = if config.bearing.is_some() && config.orders > 0 {
             Some(OrderPlan::new(len, sample_rate_hz)?)
         } else {
             None
         };
+        let ses = match (
+            config.bearing.is_some() && config.ses_orders > 0,
+            config.ses_band,
+        ) {
+            (true, Some(b)) => Some(EnvelopeOrderPlan::new(len, sample_rate_hz, b)?),
+            _ => None,
+        };
+        let line_plan = if config.excitation_line && config.orders == 0 {
+            Some(OrderPlan::new(len, sample_rate_hz)?)
+        } else {
+            None
+        };
         Ok(FeatureExtractor {
+            ses,
+            line_plan,
+            line_scratch: Vec::with_capacity(1),
             orders,
             order_scratch: Vec::new(),
             n: len,
@@ -426,6 +506,27 @@ impl FeatureExtractor {
                 a.order_noise = f64::NAN;
             }
         }
+        // The squared-envelope orders, of the raw window in the configured band.
+        match (&mut self.ses, faults) {
+            (Some(p), Some(f)) => {
+                a.ses_noise = p.lines(x, f.bpfo_hz, self.config.ses_orders, &mut a.ses_orders)?;
+            }
+            _ => {
+                a.ses_orders.clear();
+                a.ses_noise = f64::NAN;
+            }
+        }
+        // The excitation's own line: the level reference of the matcher.
+        a.excitation_line = match (self.config.excitation_line, excitation_hz) {
+            (true, Some(e)) => match self.orders.as_ref().or(self.line_plan.as_ref()) {
+                Some(p) => {
+                    p.lines(x, self.sample_rate_hz, e, 1, &mut self.line_scratch);
+                    self.line_scratch.first().map_or(f64::NAN, |l| l.amplitude)
+                }
+                None => f64::NAN,
+            },
+            _ => f64::NAN,
+        };
         let signal: &[f64] = match &mut self.prewhiten {
             Some(p) => p.process(x)?,
             None => x,
@@ -534,6 +635,20 @@ impl FeatureExtractor {
                     push(l.map_or(f64::NAN, |l| l.quadrature));
                 }
             }
+            if self.config.ses_orders > 0 {
+                push(a.ses_noise);
+            }
+            for k in 0..self.config.ses_orders as usize {
+                let l = a.ses_orders.get(k);
+                push(l.map_or(f64::NAN, |l| l.amplitude));
+                if k > 0 {
+                    push(l.map_or(f64::NAN, |l| l.in_phase));
+                    push(l.map_or(f64::NAN, |l| l.quadrature));
+                }
+            }
+            if self.config.excitation_line {
+                push(a.excitation_line);
+            }
         }
     }
 
@@ -618,6 +733,20 @@ fn build_schema(config: &FeatureConfig, units: &Units) -> FeatureSchema {
                 add(format!("ord_bpfo_k{k}_re"), &unit);
                 add(format!("ord_bpfo_k{k}_im"), &unit);
             }
+        }
+        let sq = format!("{unit}^2");
+        if config.ses_orders > 0 {
+            add("ses_bpfo_noise".into(), &sq);
+        }
+        for k in 1..=config.ses_orders {
+            add(format!("ses_bpfo_k{k}_amp"), &sq);
+            if k > 1 {
+                add(format!("ses_bpfo_k{k}_re"), &sq);
+                add(format!("ses_bpfo_k{k}_im"), &sq);
+            }
+        }
+        if config.excitation_line {
+            add("exc_line_amp".into(), &unit);
         }
     }
     FeatureSchema { names, units: us }

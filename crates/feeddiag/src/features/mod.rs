@@ -5,6 +5,7 @@
 //! so a signature-library entry and a diagnosed window are comparable by construction.
 
 pub mod bands;
+pub mod envelope_orders;
 mod error;
 pub mod extractor;
 pub mod orders;

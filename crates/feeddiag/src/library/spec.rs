@@ -335,6 +335,17 @@ pub struct FeatureSpec {
     pub envelope: EnvelopeKind,
     /// Orders of BPFO measured in the raw spectrum, 0 to 20. Default 0.
     pub orders: u32,
+    /// Orders of BPFO measured in the squared envelope of `ses_band_hz`, 0 to 20
+    /// ([`crate::features::envelope_orders`]). Default 0 (not written).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub ses_orders: u32,
+    /// Demodulation band `[low, high]` of the squared-envelope orders, Hz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ses_band_hz: Option<[f64; 2]>,
+    /// Measure the excitation's line (`exc_line_amp`: the matcher's level reference).
+    /// Default false (not written).
+    #[serde(skip_serializing_if = "is_false")]
+    pub excitation_line: bool,
     /// Features kept: exact names, or prefixes ending in `*`. Default `["*"]`: all.
     pub keep: Vec<String>,
 }
@@ -350,9 +361,20 @@ impl Default for FeatureSpec {
             prewhiten: c.prewhiten,
             envelope: c.envelope,
             orders: c.orders,
+            ses_orders: 0,
+            ses_band_hz: None,
+            excitation_line: false,
             keep: vec!["*".into()],
         }
     }
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 impl FeatureSpec {
@@ -641,6 +663,30 @@ impl Grid {
                 format!("{}: expected 0 to 20", f.orders),
             ));
         }
+        if f.ses_orders > 20 {
+            return Err(LibraryError::grid(
+                "features.ses_orders",
+                format!("{}: expected 0 to 20", f.ses_orders),
+            ));
+        }
+        if f.ses_orders > 0 {
+            let nyquist = 0.5 * spec.simulation.sample_rate_hz;
+            match f.ses_band_hz {
+                None => {
+                    return Err(LibraryError::grid(
+                        "features.ses_band_hz",
+                        "missing: ses_orders needs the demodulation band [low_hz, high_hz]",
+                    ))
+                }
+                Some([lo, hi]) if !(lo >= 0.0 && hi > lo && hi <= nyquist) => {
+                    return Err(LibraryError::grid(
+                        "features.ses_band_hz",
+                        format!("[{lo}, {hi}]: expected 0 <= low < high <= {nyquist} Hz (half the sample rate)"),
+                    ))
+                }
+                _ => {}
+            }
+        }
         if f.keep.is_empty() {
             return Err(LibraryError::grid(
                 "features.keep",
@@ -866,6 +912,11 @@ impl Grid {
             prewhiten: f.prewhiten,
             envelope: f.envelope,
             orders: f.orders,
+            ses_orders: f.ses_orders,
+            ses_band: f
+                .ses_band_hz
+                .map(|[lo, hi]| crate::signal::Band::new(lo, hi)),
+            excitation_line: f.excitation_line,
         }
     }
 

@@ -104,6 +104,7 @@ use crate::features::{
 };
 use crate::library::SignatureLibrary;
 use crate::record::{Record, RecordMeta, Units};
+use crate::signal::ResamplePlan;
 use crate::simulate::Quantity;
 
 /// Defects at most this deep (mm, under half the saturation depth: the ball stays
@@ -167,6 +168,37 @@ pub struct MatcherConfig {
     /// the excitation's response, nearly independent of the defect: another machine,
     /// sensor, gain or unit).
     pub level_tolerance: f64,
+    /// Order-line model: which blocks of components are matched, of those the library
+    /// holds.
+    pub components: Components,
+    /// Order-line model: the raw orders of a velocity or acceleration library are
+    /// divided by `(2π k f)` or `(2π k f)²` (integrated to displacement in the frequency
+    /// domain), with their noise, before they are matched.
+    pub integrate: bool,
+}
+
+/// The blocks of order-line components the matcher compares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Components {
+    /// Every block the library holds.
+    #[default]
+    All,
+    /// The raw-spectrum orders (`ord_bpfo_*`) only.
+    Raw,
+    /// The squared-envelope orders (`ses_bpfo_*`) only.
+    Envelope,
+}
+
+impl Components {
+    /// Whether the raw-spectrum block is compared.
+    pub fn raw(self) -> bool {
+        matches!(self, Components::All | Components::Raw)
+    }
+    /// Whether the squared-envelope block is compared.
+    pub fn envelope(self) -> bool {
+        matches!(self, Components::All | Components::Envelope)
+    }
 }
 
 impl Default for MatcherConfig {
@@ -179,6 +211,8 @@ impl Default for MatcherConfig {
             interval_chi2: 3.841_458_820_694_124,
             no_match_p: 1e-3,
             level_tolerance: 2.0,
+            components: Components::All,
+            integrate: true,
         }
     }
 }
@@ -390,6 +424,12 @@ pub struct Matcher {
     orders: Option<OrderModel>,
     /// The windows a stream has matched so far ([`WindowEstimator::combined`]).
     running: Option<RunningSums>,
+    /// The rate of the records a stream gives ([`Matcher::at_rate`]), when it is not the
+    /// library's.
+    record_rate_hz: Option<f64>,
+    /// The resampler from the last record rate to the library's, kept between windows.
+    resampler: Option<ResamplePlan>,
+    resampled: Vec<f64>,
 }
 
 /// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
@@ -456,7 +496,7 @@ impl Matcher {
         let header = library.header();
         let grid = Grid::new(library);
         let generic = GenericModel::new(library, &grid)?;
-        let orders = OrderModel::new(library, &grid);
+        let orders = OrderModel::new(library, &grid, &config);
         Ok(Matcher {
             config,
             schema: Arc::clone(library.schema()),
@@ -474,7 +514,29 @@ impl Matcher {
             )?,
             op: None,
             running: None,
+            record_rate_hz: None,
+            resampler: None,
+            resampled: Vec::new(),
         })
+    }
+
+    /// The matcher for a stream of records sampled at `sample_rate_hz`: its windows
+    /// ([`WindowEstimator::replan`]) are the library's window in seconds at that rate,
+    /// resampled to the library's rate before their features are extracted
+    /// ([`crate::signal::resample`]).
+    pub fn at_rate(mut self, sample_rate_hz: f64) -> Self {
+        self.record_rate_hz = Some(sample_rate_hz);
+        self
+    }
+
+    /// Samples of the library's window at `sample_rate_hz`: `round(window_s · fs)`.
+    pub fn window_samples_at(&self, sample_rate_hz: f64) -> usize {
+        (self.window_samples as f64 * sample_rate_hz / self.sample_rate_hz).round() as usize
+    }
+
+    /// The library's sample rate, Hz.
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.sample_rate_hz
     }
 
     /// The matcher fixed at an operating point, for [`WindowEstimator`] (windows carry no
@@ -565,15 +627,15 @@ impl Matcher {
                 sums.add(om, w);
             }
             let (y, v, rms) = sums.mean();
-            let vq = v / windows.len() as f64;
-            if !vq.is_finite() {
+            let vq: Vec<f64> = v.iter().map(|v| v / windows.len() as f64).collect();
+            if !vq.iter().all(|v| v.is_finite()) {
                 return Err(MatchError::Library(
                     "the window's order-line noise floor is not finite: a sample too large to square (near 1e308), or features without `ord_bpfo_noise`".into(),
                 ));
             }
             let query = Query {
                 y: &y,
-                noise_var: vq,
+                noise_var: &vq,
                 rms,
             };
             return om.estimate(&self.grid, &self.config, &query, op);
@@ -619,18 +681,41 @@ impl Matcher {
         record: &Record,
         op: &OperatingPoint,
     ) -> Result<FeatureVector, MatchError> {
-        if record.len() != self.window_samples
-            || (record.meta.sample_rate_hz - self.sample_rate_hz).abs() > 1e-9 * self.sample_rate_hz
+        let rate = record.meta.sample_rate_hz;
+        let same_rate = (rate - self.sample_rate_hz).abs() <= 1e-9 * self.sample_rate_hz;
+        let window_error = || MatchError::Window {
+            got: record.len(),
+            rate,
+            expected: self.window_samples,
+            library_rate: self.sample_rate_hz,
+        };
+        if (same_rate && record.len() != self.window_samples)
+            || (!same_rate
+                && (!(rate.is_finite() && rate > 0.0)
+                    || record.len() != self.window_samples_at(rate)))
         {
-            return Err(MatchError::Window {
-                got: record.len(),
-                rate: record.meta.sample_rate_hz,
-                expected: self.window_samples,
-                library_rate: self.sample_rate_hz,
-            });
+            return Err(window_error());
         }
         // Fault frequencies follow the shaft speed of the operating point.
         let mut r = record.clone();
+        if !same_rate {
+            // Another rate: the window resampled to the library's (anti-alias low-pass
+            // included), so the library's extractor sees what it was built on.
+            let plan = match self.resampler.take() {
+                Some(p) if p.from_hz() == rate => p,
+                _ => ResamplePlan::new(rate, self.sample_rate_hz)
+                    .map_err(|e| MatchError::Features(FeatureError::from(e)))?,
+            };
+            let plan = self.resampler.insert(plan);
+            plan.process(&record.samples, &mut self.resampled)
+                .map_err(|e| MatchError::Features(FeatureError::from(e)))?;
+            if self.resampled.len() != self.window_samples {
+                return Err(window_error());
+            }
+            r.samples.clear();
+            r.samples.extend_from_slice(&self.resampled);
+            r.meta.sample_rate_hz = self.sample_rate_hz;
+        }
         r.meta.shaft_speed_hz = Some(op.speed_rad_s / (2.0 * std::f64::consts::PI));
         // The excitation's lines are removed before the order lines are measured.
         r.meta.excitation = Some(crate::record::Excitation {
@@ -699,13 +784,13 @@ impl WindowEstimator for Matcher {
             return None;
         }
         let (y, v, rms) = r.mean();
-        let vq = v / independent_windows.max(1.0);
-        if !vq.is_finite() {
+        let vq: Vec<f64> = v.iter().map(|v| v / independent_windows.max(1.0)).collect();
+        if !vq.iter().all(|v| v.is_finite()) {
             return None;
         }
         let query = Query {
             y: &y,
-            noise_var: vq,
+            noise_var: &vq,
             rms,
         };
         om.estimate(&self.grid, &self.config, &query, &r.op).ok()
@@ -738,12 +823,13 @@ impl WindowEstimator for Matcher {
     /// The library's entries are windows of one length: a stream shorter than that
     /// cannot be matched.
     fn replan(&self, len: usize) -> Result<Self, MatchError> {
-        if len == self.window_samples {
+        let rate = self.record_rate_hz.unwrap_or(self.sample_rate_hz);
+        if len == self.window_samples_at(rate) {
             Ok(self.clone())
         } else {
             Err(MatchError::Window {
                 got: len,
-                rate: self.sample_rate_hz,
+                rate,
                 expected: self.window_samples,
                 library_rate: self.sample_rate_hz,
             })

@@ -14,11 +14,12 @@ use crate::machine::geometry::BearingGeometry;
 use crate::numeric::gamma::{chi2_isf, chi2_sf};
 
 /// A record's order-line components as matched: the components, the noise variance of
-/// one component, and the record's RMS (for the level check).
+/// each component, and the record's level (for the level check: the excitation's line
+/// where the library has it, else the RMS).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Query<'a> {
     pub(super) y: &'a [f64],
-    pub(super) noise_var: f64,
+    pub(super) noise_var: &'a [f64],
     pub(super) rms: f64,
 }
 
@@ -29,7 +30,7 @@ pub(super) struct Query<'a> {
 pub(super) struct RunningSums {
     y: Vec<f64>,
     count: Vec<usize>,
-    v: f64,
+    v: Vec<f64>,
     rms2: f64,
     pub(super) windows: usize,
     pub(super) op: OperatingPoint,
@@ -40,32 +41,42 @@ impl RunningSums {
         RunningSums {
             y: vec![0.0; components],
             count: vec![0; components],
-            v: 0.0,
+            v: vec![0.0; components],
             rms2: 0.0,
             windows: 0,
             op,
         }
     }
 
-    /// Add one window's features.
+    /// Add one window's features (components scaled as the model's, at the sums'
+    /// operating point).
     pub(super) fn add(&mut self, om: &OrderModel, features: &FeatureVector) {
+        let scale = om.scales(self.op.speed_rad_s);
         for (j, x) in order_components(&om.names, features)
             .into_iter()
             .enumerate()
         {
             if x.is_finite() {
-                self.y[j] += x;
+                self.y[j] += x * scale[j];
                 self.count[j] += 1;
             }
         }
-        self.v += features.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
-        self.rms2 += features.get("rms").unwrap_or(f64::NAN).powi(2);
+        let noise: Vec<f64> = om
+            .noise_names
+            .iter()
+            .map(|n| features.get(n).unwrap_or(f64::NAN).powi(2))
+            .collect();
+        for (j, v) in self.v.iter_mut().enumerate() {
+            *v += noise[om.block[j]] * (scale[j] * scale[j]);
+        }
+        self.rms2 += features.get(om.level_name).unwrap_or(f64::NAN).powi(2);
         self.windows += 1;
     }
 
     /// The mean components (`NaN` where no window had one), the mean noise variance of
-    /// one window's component, and the RMS over the windows.
-    pub(super) fn mean(&self) -> (Vec<f64>, f64, f64) {
+    /// one window's components, and the level (RMS over the windows of the level
+    /// feature).
+    pub(super) fn mean(&self) -> (Vec<f64>, Vec<f64>, f64) {
         let k = self.windows as f64;
         let y = self
             .y
@@ -73,7 +84,8 @@ impl RunningSums {
             .zip(&self.count)
             .map(|(&s, &c)| if c > 0 { s / c as f64 } else { f64::NAN })
             .collect();
-        (y, self.v / k, (self.rms2 / k).sqrt())
+        let v = self.v.iter().map(|v| v / k).collect();
+        (y, v, (self.rms2 / k).sqrt())
     }
 }
 
@@ -89,11 +101,26 @@ pub(super) struct OrderModel {
     names: Vec<String>,
     /// Order of each component.
     order: Vec<u32>,
-    /// Per entry: the components (library units).
+    /// Block of each component: an index into `noise_names` (raw orders, envelope
+    /// orders).
+    block: Vec<usize>,
+    /// The noise feature of each block (`ord_bpfo_noise`, `ses_bpfo_noise`).
+    noise_names: Vec<&'static str>,
+    /// Whether each block is of the raw spectrum (masked near the excitation's lines).
+    raw_block: Vec<bool>,
+    /// Power `p` of the integration of each component: the raw orders of a velocity
+    /// (1) or acceleration (2) library divided by `(2π k f)^p`; 0 otherwise.
+    power: Vec<i32>,
+    /// Every component shares one noise variance (one block, no integration): the
+    /// search's scalar path, as before the blocks existed.
+    uniform_noise: bool,
+    /// The level feature: `exc_line_amp` where the library has it, else `rms`.
+    level_name: &'static str,
+    /// Per entry: the components (library units, scaled by `(2π k f)^−p`).
     y: Vec<Vec<f64>>,
-    /// Per entry: the noise variance `σ_c²` of one component.
-    v: Vec<f64>,
-    /// Per entry: the RMS of the window.
+    /// Per entry and component: the noise variance `σ_c²` (scaled likewise).
+    v: Vec<Vec<f64>>,
+    /// Per entry: the level (the excitation's line, or the RMS of the window).
     rms: Vec<f64>,
     /// Per axis (speed, excitation, length, log-depth) and component: the
     /// leave-one-node-out residual's mean square relative to the component's mean square
@@ -136,56 +163,112 @@ fn order_components(names: &[String], v: &FeatureVector) -> Vec<f64> {
 }
 
 impl OrderModel {
-    /// The model of `library` on `grid`, if it holds the order features.
-    pub(super) fn new(library: &SignatureLibrary, grid: &Grid) -> Option<Self> {
+    /// The model of `library` on `grid`, if it holds the order features (raw orders
+    /// `ord_bpfo_*`, squared-envelope orders `ses_bpfo_*`, or both), with the blocks
+    /// `config.components` selects.
+    pub(super) fn new(
+        library: &SignatureLibrary,
+        grid: &Grid,
+        config: &MatcherConfig,
+    ) -> Option<Self> {
         let bearing = library.feature_config().bearing?;
         let header = library.header();
         let bin_hz = header.sample_rate_hz / header.window_samples as f64;
         let schema = library.schema();
         let idx = |n: &str| schema.names.iter().position(|x| x == n);
-        let noise = idx("ord_bpfo_noise")?;
         let rms_col = idx("rms")?;
-        let mut names = vec!["ord_bpfo_k1_amp".to_string()];
-        let mut order = vec![1];
-        idx(&names[0])?;
-        for k in 2..=20u32 {
-            let (re, im) = (format!("ord_bpfo_k{k}_re"), format!("ord_bpfo_k{k}_im"));
-            if idx(&re).is_none() || idx(&im).is_none() {
-                break;
+        let (mut names, mut order, mut block, mut power) = (vec![], vec![], vec![], vec![]);
+        let (mut noise_names, mut raw_block) = (Vec::new(), Vec::new());
+        let p_raw = match (config.integrate, header.quantity) {
+            (true, crate::simulate::Quantity::Acceleration) => 2,
+            (true, crate::simulate::Quantity::Velocity) => 1,
+            _ => 0,
+        };
+        for (prefix, noise, raw, wanted) in [
+            ("ord_bpfo", "ord_bpfo_noise", true, config.components.raw()),
+            (
+                "ses_bpfo",
+                "ses_bpfo_noise",
+                false,
+                config.components.envelope(),
+            ),
+        ] {
+            let first = format!("{prefix}_k1_amp");
+            if !wanted || idx(noise).is_none() || idx(&first).is_none() {
+                continue;
             }
-            names.push(re);
-            names.push(im);
-            order.extend([k, k]);
+            let b = noise_names.len();
+            noise_names.push(noise);
+            raw_block.push(raw);
+            let p = if raw { p_raw } else { 0 };
+            names.push(first);
+            order.push(1);
+            block.push(b);
+            power.push(p);
+            for k in 2..=20u32 {
+                let (re, im) = (format!("{prefix}_k{k}_re"), format!("{prefix}_k{k}_im"));
+                if idx(&re).is_none() || idx(&im).is_none() {
+                    break;
+                }
+                names.push(re);
+                names.push(im);
+                order.extend([k, k]);
+                block.extend([b, b]);
+                power.extend([p, p]);
+            }
         }
+        if names.is_empty() {
+            return None;
+        }
+        let noise_cols: Vec<usize> = noise_names.iter().filter_map(|n| idx(n)).collect();
+        // The level reference: the excitation's line where every entry has it.
+        let exc_col = idx("exc_line_amp").filter(|&c| {
+            library
+                .entries()
+                .iter()
+                .all(|e| e.features.values()[c].is_finite())
+        });
+        let (level_name, level_col) = match exc_col {
+            Some(c) => ("exc_line_amp", c),
+            None => ("rms", rms_col),
+        };
+        let uniform_noise = noise_names.len() == 1 && power.iter().all(|&p| p == 0);
         let cols: Vec<usize> = names.iter().filter_map(|n| idx(n)).collect();
-        let y = library
-            .entries()
-            .iter()
-            .map(|e| cols.iter().map(|&c| e.features.values()[c]).collect())
-            .collect();
-        let v = library
-            .entries()
-            .iter()
-            .map(|e| e.features.values()[noise].powi(2))
-            .collect();
-        let rms = library
-            .entries()
-            .iter()
-            .map(|e| e.features.values()[rms_col])
-            .collect();
         let mut om = OrderModel {
             bearing,
             bin_hz,
             names,
             order,
-            y,
-            v,
-            rms,
+            block,
+            noise_names,
+            raw_block,
+            power,
+            uniform_noise,
+            level_name,
+            y: Vec::new(),
+            v: Vec::new(),
+            rms: library
+                .entries()
+                .iter()
+                .map(|e| e.features.values()[level_col])
+                .collect(),
             loo: [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
             r2: std::array::from_fn(|_| Vec::new()),
             grid: class_grid(grid),
             shapes: Vec::new(),
         };
+        for e in library.entries() {
+            let scale = om.scales(e.inputs.speed_rad_s);
+            let f = e.features.values();
+            om.y.push(cols.iter().zip(&scale).map(|(&c, s)| f[c] * s).collect());
+            om.v.push(
+                om.block
+                    .iter()
+                    .zip(&scale)
+                    .map(|(&b, s)| f[noise_cols[b]].powi(2) * (s * s))
+                    .collect(),
+            );
+        }
         om.shapes = om.grid.keys().map(|k| k.0).collect();
         om.shapes.dedup();
         om.r2 = om.residuals(grid);
@@ -196,6 +279,27 @@ impl OrderModel {
     pub(super) fn len(&self) -> usize {
         self.names.len()
     }
+
+    /// The scale of each component at motor speed `speed_rad_s`: `(2π k f)^−p` for the
+    /// integrated raw orders (f = BPFO), 1 otherwise (exactly, so that a displacement
+    /// library's components are the features themselves).
+    pub(super) fn scales(&self, speed_rad_s: f64) -> Vec<f64> {
+        let bpfo = self
+            .bearing
+            .fault_frequencies(speed_rad_s / (2.0 * std::f64::consts::PI))
+            .bpfo_hz;
+        self.order
+            .iter()
+            .zip(&self.power)
+            .map(|(&k, &p)| {
+                if p == 0 {
+                    1.0
+                } else {
+                    (2.0 * std::f64::consts::PI * f64::from(k) * bpfo).powi(-p)
+                }
+            })
+            .collect()
+    }
 }
 
 /// A class at the operating point: its interpolated components, their noise variance,
@@ -204,7 +308,7 @@ impl OrderModel {
 #[derive(Debug, Clone)]
 struct ClassAt {
     y: Vec<f64>,
-    v: f64,
+    v: Vec<f64>,
     rms: f64,
     rep: usize,
     model: Vec<f64>,
@@ -357,7 +461,8 @@ impl OrderModel {
             .map(|j| {
                 let f = f64::from(self.order[j]) * bpfo;
                 yq[j].is_finite()
-                    && (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df)
+                    && (!self.raw_block[self.block[j]]
+                        || (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df))
             })
             .collect();
         let nu = mask.iter().filter(|&&m| m).count();
@@ -380,7 +485,7 @@ impl OrderModel {
         'class: for c in 0..grid.classes.len() {
             let mut at = ClassAt {
                 y: vec![0.0; n],
-                v: 0.0,
+                v: vec![0.0; n],
                 rms: 0.0,
                 rep: 0,
                 model: vec![0.0; n],
@@ -402,13 +507,13 @@ impl OrderModel {
                         }
                         for j in 0..n {
                             at.y[j] += w * self.y[i][j];
+                            at.v[j] += w * self.v[i][j];
                             at.r2_length[j] += w * self.r2[Axis::Length as usize][i][j];
                             at.r2_depth[j] += w * self.r2[Axis::Depth as usize][i][j];
                             for &(axis, g) in &g_op {
                                 at.model[j] += w * g * self.r2[axis as usize][i][j];
                             }
                         }
-                        at.v += w * self.v[i];
                         at.rms += w * self.rms[i];
                     }
                 }
@@ -431,7 +536,7 @@ impl OrderModel {
             }
             s
         };
-        let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq + c.v + c.model[j]);
+        let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq[j] + c.v[j] + c.model[j]);
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
         let d2_healthy = healthy.map_or(f64::INFINITY, node_d2);
         let level_ratio = healthy.map_or(f64::NAN, |h| rms_q / h.rms);
@@ -476,7 +581,8 @@ impl OrderModel {
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     // The bilinear mix of the corners, inline (the hot loop of the search).
-                    let v = vq + cs.iter().zip(&w).map(|(c, w)| w * c.v).sum::<f64>();
+                    let v = vq[0] + cs.iter().zip(&w).map(|(c, w)| w * c.v[0]).sum::<f64>();
+                    let uniform = self.uniform_noise;
                     // χ² with the model error as variance, without the Gaussian
                     // likelihood's ln(var) term: the interpolation error is systematic,
                     // not random, and that term (measured: `feeddiag eval --seed 7`)
@@ -488,7 +594,12 @@ impl OrderModel {
                         if !mask[j] {
                             continue;
                         }
-                        let (mut yj, mut var) = (0.0, v);
+                        let mut var = if uniform {
+                            v
+                        } else {
+                            vq[j] + cs.iter().zip(&w).map(|(c, w)| w * c.v[j]).sum::<f64>()
+                        };
+                        let mut yj = 0.0;
                         for (c, &wc) in cs.iter().zip(&w) {
                             yj += wc * c.y[j];
                             var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);

@@ -1,0 +1,192 @@
+//! Lines of the squared envelope at whole orders of BPFO, in a fixed resonance band: the
+//! accelerometer's signature of a localized defect's length.
+//!
+//! (Module documentation with the measured comparison of the candidates: see the end of
+//! this comment block, "Choice".)
+//!
+//! In the nut's displacement the defect's quasi-static pulse train carries the length in
+//! its low BPFO orders ([`super::orders`]). In acceleration those orders are weighted by
+//! `(2πf)²`: at BPFO ≈ 14 Hz the first order is 37 dB weaker relative to the 120 Hz
+//! excitation than in displacement, and under white measurement noise set by the
+//! record's (excitation- and resonance-dominated) variance it sinks. What acceleration
+//! shows instead is the *transients*: the ball unloading as it enters the defect and
+//! reloading as it leaves it ring the structure's resonances, once each per ball pass,
+//! `τ = L/v` apart (Sawalhi & Randall 2011). The squared envelope `e = |z|²` of the
+//! record band-passed around the excited resonances is a train of those bursts at
+//! BPFO; its order lines
+//!
+//! `E_k = 2/Σw · Σ_n w_n (e_n − ē) e^{−2πi k f n/fs}`  (Hann, as [`super::orders`])
+//!
+//! are, for an entry burst `a` and an exit burst `b` of envelope spectra `A(f)`, `B(f)`,
+//! `E_k ∝ A(kf) + B(kf)·e^{−2πi k f τ}`: the delay `τ` appears as a modulation across
+//! the orders, and, referred to the fundamental's phase (`Y_k = E_k e^{−i k φ_1}`, which
+//! removes the window's start time), in both magnitude and phase. As `f ∝ ω` and
+//! `τ ∝ 1/ω`, `k f τ` depends on the length, not on the speed.
+//!
+//! The band is fixed by the configuration (`[features] ses_band_hz`), not chosen per
+//! window by the kurtogram: a library entry and a record must be demodulated in the same
+//! band to be comparable.
+//!
+//! The noise of one component is the median of `|E(f)|²` over the bins from 1 Hz to
+//! `(K + ½)·f` (at most half the band's width, where the squared envelope of band
+//! noise is still flat), leaving out two bins either side of every order, over `2 ln 2`
+//! (as [`super::orders`]: a Gaussian component's squared modulus is exponential). It is
+//! the record's own floor, signal-times-noise cross terms included.
+//!
+//! # Choice
+//! See the comparison table at [`crate::features::envelope_orders`]'s README section
+//! "Accelerometer records" and the figures below (`feeddiag eval`, 20 dB, cases off the
+//! nodes; development seeds 201–210).
+
+use super::orders::{OrderLine, OrderPlan};
+use crate::signal::window::WindowKind;
+use crate::signal::{AmplitudeSpectrumPlan, Band, EnvelopePlan, SignalError};
+
+/// Plan for the squared-envelope order lines of windows of one length and rate.
+#[derive(Debug)]
+pub struct EnvelopeOrderPlan {
+    band: Band,
+    sample_rate_hz: f64,
+    envelope: EnvelopePlan,
+    orders: OrderPlan,
+    spectrum: AmplitudeSpectrumPlan,
+    squared: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl EnvelopeOrderPlan {
+    /// Plan for windows of `n` samples at `sample_rate_hz`, demodulated in `band`.
+    ///
+    /// # Errors
+    /// [`SignalError`] for a bad length, rate, or a band outside `0..fs/2`.
+    pub fn new(n: usize, sample_rate_hz: f64, band: Band) -> Result<Self, SignalError> {
+        band.bins(n, sample_rate_hz)?;
+        Ok(EnvelopeOrderPlan {
+            band,
+            sample_rate_hz,
+            envelope: EnvelopePlan::new(n, sample_rate_hz)?,
+            orders: OrderPlan::new(n, sample_rate_hz)?,
+            spectrum: AmplitudeSpectrumPlan::new(n, sample_rate_hz, WindowKind::Hann)?,
+            squared: Vec::with_capacity(n),
+            scratch: Vec::with_capacity(n / 2 + 1),
+        })
+    }
+
+    /// The demodulation band.
+    pub fn band(&self) -> Band {
+        self.band
+    }
+
+    /// The lines of orders `1..=orders` of `base_hz` in the squared envelope of window
+    /// `x`, into `out`; returns the noise standard deviation of one component.
+    ///
+    /// # Errors
+    /// [`SignalError::LengthMismatch`] for another length than planned.
+    pub fn lines(
+        &mut self,
+        x: &[f64],
+        base_hz: f64,
+        orders: u32,
+        out: &mut Vec<OrderLine>,
+    ) -> Result<f64, SignalError> {
+        let e =
+            self.envelope
+                .envelope(x, self.band, crate::signal::envelope::EnvelopeKind::Squared)?;
+        self.squared.clear();
+        self.squared.extend_from_slice(e);
+        let fs = self.sample_rate_hz;
+        self.orders.lines(&self.squared, fs, base_hz, orders, out);
+        // The noise floor: the envelope's spectrum (mean removed) between 1 Hz and just
+        // past the last order, away from the orders.
+        let mean = self.squared.iter().sum::<f64>() / self.squared.len() as f64;
+        self.squared.iter_mut().for_each(|v| *v -= mean);
+        let a = self.spectrum.process(&self.squared)?;
+        let df = fs / self.squared.len() as f64;
+        let top = ((f64::from(orders) + 0.5) * base_hz)
+            .min(0.5 * self.band.width_hz())
+            .min(0.5 * fs);
+        let (first, last) = ((1.0 / df).ceil().max(1.0) as usize, (top / df) as usize);
+        self.scratch.clear();
+        for (k, v) in a.iter().enumerate().take(last + 1).skip(first) {
+            let f = k as f64 * df;
+            let order = (f / base_hz).round();
+            if order >= 1.0 && (f - order * base_hz).abs() <= 2.0 * df {
+                continue;
+            }
+            self.scratch.push(v * v);
+        }
+        if self.scratch.len() < 8 || !base_hz.is_finite() || base_hz <= 0.0 {
+            return Ok(f64::NAN);
+        }
+        let mid = self.scratch.len() / 2;
+        let (_, median, _) = self.scratch.select_nth_unstable_by(mid, f64::total_cmp);
+        Ok((*median / (2.0 * std::f64::consts::LN_2)).sqrt())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// A carrier in the band, amplitude-modulated by two bursts per period `τ` apart:
+    /// the squared envelope's lines follow `1 + e^{−2πikfτ}` across the orders.
+    #[test]
+    fn two_bursts_give_the_delay_across_orders() {
+        let (fs, n, f0, fc) = (10_000.0, 10_000, 13.7, 2_000.0);
+        let tau = 0.012;
+        let period = 1.0 / f0;
+        // A Gaussian burst of 2 ms at t ≡ 0 and t ≡ τ (mod the period).
+        let burst = |t: f64| (-(t / 0.002).powi(2)).exp();
+        let x: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 / fs;
+                let p = t.rem_euclid(period);
+                let env = (-1..=1)
+                    .map(|m| {
+                        let q = p + f64::from(m) * period;
+                        burst(q - 0.02) + burst(q - 0.02 - tau)
+                    })
+                    .sum::<f64>();
+                env.sqrt() * (2.0 * PI * fc * t).cos()
+            })
+            .collect();
+        let mut plan = EnvelopeOrderPlan::new(n, fs, Band::new(1_000.0, 3_000.0)).unwrap();
+        let mut out = Vec::new();
+        let noise = plan.lines(&x, f0, 10, &mut out).unwrap();
+        // The squared envelope is the sum of the two burst trains: E_k ∝ G(kf)·|1 + e^{−2πikfτ}|.
+        let g = |f: f64| (-(PI * f * 0.002).powi(2)).exp();
+        let want = |k: usize| {
+            let w = 2.0 * PI * k as f64 * f0 * tau;
+            g(k as f64 * f0) * (2.0 + 2.0 * w.cos()).sqrt()
+        };
+        for k in [1usize, 2, 3, 5] {
+            let ratio = out[k - 1].amplitude / out[0].amplitude;
+            let r_want = want(k) / want(1);
+            assert!(
+                (ratio - r_want).abs() < 0.02,
+                "order {k}: {ratio} vs {r_want}"
+            );
+        }
+        // No noise: the floor (the lines' Hann leakage) is far below the lines.
+        assert!(noise < 1e-2 * out[0].amplitude, "{noise} vs {}", out[0].amplitude);
+    }
+
+    /// Band noise alone: the floor estimate matches the spread of the components.
+    #[test]
+    fn floor_of_band_noise() {
+        let (fs, n) = (10_000.0, 10_000);
+        let mut plan = EnvelopeOrderPlan::new(n, fs, Band::new(1_000.0, 3_000.0)).unwrap();
+        let mut g = crate::noise::Gaussian::new(11);
+        let (mut est, mut re) = (Vec::new(), Vec::new());
+        let mut out = Vec::new();
+        for _ in 0..60 {
+            let x: Vec<f64> = (0..n).map(|_| g.sample()).collect();
+            est.push(plan.lines(&x, 17.3, 8, &mut out).unwrap());
+            re.extend(out.iter().skip(1).map(|l| l.in_phase));
+        }
+        let floor = est.iter().sum::<f64>() / est.len() as f64;
+        let spread = (re.iter().map(|v| v * v).sum::<f64>() / re.len() as f64).sqrt();
+        assert!((floor / spread - 1.0).abs() < 0.15, "{floor} vs {spread}");
+    }
+}
