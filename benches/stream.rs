@@ -8,6 +8,10 @@
 //!   simulated, played twice, with 20 dB noise over the 10 s). The matcher is built once, outside the measurement, as the CLI builds it
 //!   once per stream.
 //!
+//! - `library_stream_acceleration`: the accelerometer path against
+//!   `signatures/liu2023/library-acceleration.jsonl`, at 10 kHz and at 25.6 kHz
+//!   (resampled to the library's rate window by window).
+//!
 //! MCAP read throughput is in `benches/io_read.rs`.
 //!
 //! `cargo bench --bench stream [-- library]`; criterion reports elements/s = samples/s.
@@ -108,5 +112,65 @@ fn bench_library(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_stream, bench_library);
+/// The accelerometer path (issue 11): the nut's acceleration against the shipped
+/// accelerometer library, at the library's 10 kHz and as a 25.6 kHz DAQ gives it
+/// (every window resampled to 10 kHz before its features); 4 mm × 0.05 mm rectangle at
+/// 16 rad/s, 120 Hz, 50 N, 20 dB noise, 10 s (5 s simulated, played twice).
+fn bench_library_acceleration(c: &mut Criterion) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("signatures/liu2023");
+    let library = SignatureLibrary::load(&dir.join("library-acceleration.jsonl")).unwrap();
+    let grid = Grid::load(&dir.join("grid-acceleration.toml")).unwrap();
+    let node = DefectNode {
+        shape: DefectShape::Rectangle,
+        depth_mm: 0.05,
+        length_mm: 4.0,
+        width_mm: 3.0,
+    };
+    let problem = grid.problem(&node, 16.0, 120.0, 50.0);
+    let op = OperatingPoint {
+        speed_rad_s: 16.0,
+        excitation_hz: 120.0,
+        force_n: 50.0,
+        quantity: Quantity::Acceleration,
+    };
+    let mut g = c.benchmark_group("library_stream_acceleration");
+    g.sample_size(10);
+    for fs in [10_000.0, 25_600.0] {
+        let mut spec = grid.simulation_spec();
+        spec.duration_s = 5.0;
+        spec.sample_rate_hz = fs;
+        let traj = simulate(&problem, &spec).unwrap();
+        let mut rec = traj.record(&problem, Quantity::Acceleration).unwrap();
+        rec.samples = rec.samples.repeat(2);
+        feeddiag::noise::add_noise(&mut rec.samples, 20.0, 1);
+        let n = rec.samples.len();
+        let matcher = Matcher::new(&library).unwrap().at(op).at_rate(fs);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_function(format!("{}kHz_1s_windows_acceleration", fs / 1000.0), |b| {
+            b.iter_batched(
+                || matcher.clone(),
+                |m| {
+                    let mut d =
+                        StreamingDiagnoser::new(rec.meta.clone(), StreamConfig::default(), m)
+                            .unwrap();
+                    let mut windows = 0;
+                    for chunk in rec.samples.chunks(4096) {
+                        d.push_with(chunk, |_| windows += 1).unwrap();
+                    }
+                    assert_eq!(windows, 19);
+                    black_box(windows)
+                },
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_stream,
+    bench_library,
+    bench_library_acceleration
+);
 criterion_main!(benches);

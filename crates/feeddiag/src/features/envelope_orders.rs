@@ -33,10 +33,63 @@
 //! (as [`super::orders`]: a Gaussian component's squared modulus is exponential). It is
 //! the record's own floor, signal-times-noise cross terms included.
 //!
-//! # Choice
-//! See the comparison table at [`crate::features::envelope_orders`]'s README section
-//! "Accelerometer records" and the figures below (`feeddiag eval`, 20 dB, cases off the
-//! nodes; development seeds 201–210).
+//! # Choice, measured
+//! `feeddiag eval --library LIB --cases 100 --healthy 100 --seed S [--components C]
+//! [--no-integrate]` at 20 dB, operating points between the nodes, one 1 s window
+//! (development seeds 201–205; `--components` picks the blocks the matcher compares, of
+//! those the library holds). Detection: drop ≥ 5 µm; length error over the detected
+//! defects; coverage: the length interval holds the truth.
+//!
+//! | library (acceleration, 10 kHz, 3 speeds) | components | detection | false alarms | length error median / p90 | coverage | `no_match` |
+//! |---|---|---|---|---|---|---|
+//! | 1 mm length nodes, 20 raw + 20 SES orders, seed 201 | raw orders as measured | 85/85 | 0/100 | 1.99 / 6.13 mm | 96.9 % | 0 % |
+//! | same | raw orders ÷ (2πkf)² (integrated) | 85/85 | 0/100 | 1.76 / 5.96 mm | 95.9 % | 0 % |
+//! | same | SES orders | 84/85 | 0/100 | 0.48 / 4.08 mm | 63 % | 15 % |
+//! | same | both | 85/85 | 0/100 | 0.64 / 4.50 mm | 68 % | 13 % |
+//! | 0.5 mm length nodes, 8 raw + 8 SES orders, seed 204 | raw ÷ (2πkf)² | 34/76 | 0/100 | 1.43 / 7.65 mm | 100 % | 0 % |
+//! | same | SES orders | 75/76 | 0/100 | 0.045 / 4.88 mm | 93.3 % | 2 % |
+//! | same | both (chosen) | 75/76 | 1/100 | 0.053 / 4.70 mm | 95.6 % | 1 % |
+//!
+//! Band (seed 205, 150 + 60 cases, a one-node library at 16 rad/s and 120 Hz, 0.5 mm
+//! nodes): 1000–3000 Hz 105/106 detected, median / p90 0.15 / 4.45 mm, coverage 83 %;
+//! 1700–2400 Hz (the second mode alone) 105/106, 0.15 / 4.67 mm, 85 %; 350–3000 Hz (the
+//! first mode too) 106/106, 0.69 / 5.48 mm, 71 %. The shipped library uses 1000–3000 Hz.
+//!
+//! What the measurements say:
+//! - **Integrating the raw orders** (÷ (2πkf)², with their noise: `MatcherConfig::
+//!   integrate`) changes the χ² only through the interpolation between speed nodes (a
+//!   per-component rescaling by a known constant, whose noise rescales the same way,
+//!   leaves χ² as it was): the median error moved from 1.99 to 1.76 mm. The raw orders
+//!   carry little in acceleration at 20 dB: the record's variance is the excitation's
+//!   line and the defect's own ringing, and the first orders lie 20–40 dB under the
+//!   noise that variance sets. With 8 orders they detect under half the defects.
+//! - **The squared-envelope orders** carry the length (every defect deeper than the
+//!   saturation depth reads 50–200× above its floor in the library's 30 dB entries), but
+//!   change fast with it: order
+//!   `k` turns through `π k f τ`, about 0.24·k rad per mm, so 1 mm nodes under-sample
+//!   them (15 % `no_match`, coverage 63 %) and 0.5 mm nodes with 8 orders interpolate
+//!   (coverage 93–96 %). Both blocks together are no worse than the envelope alone and
+//!   detect a little more: the shipped accelerometer library holds both, on 0.5 mm length
+//!   nodes and 2 rad/s speed nodes.
+//! - The entry–exit delay from the envelope's autocorrelation or cepstrum was not built:
+//!   it is the same information as the phases of these lines (the autocorrelation of
+//!   the periodic squared envelope is `Σ |E_k|² cos(2πkfτ')`), and a scalar delay would
+//!   need its own noise model in the χ².
+//!
+//! # What it cannot tell
+//! - **Weak defects**: a defect shallower than the saturation depth (≈ 2.4 µm), or a
+//!   triangle or half-sine whose ramps ease the ball in and out, rings the structure
+//!   weakly; its lines then sit a few times above the floor, the fundamental's phase
+//!   (the reference of the others) is noisy, and the length interval spans most of the
+//!   grid (honestly: the truth is inside it), with an estimate anywhere in it. These
+//!   make the p90 of the length error (README, "Accelerometer records").
+//! - **Shape**, beyond rectangle against ramped shapes: as in displacement, a defect
+//!   deeper than the saturation depth unloads the ball whatever its profile.
+//! - **Depth** above the saturation depth: bounded from below only (`saturated`).
+//! - **A slipping bearing or an unknown speed**: the lines are taken at the computed
+//!   orders; the speed must be right to about 0.2 %, as for displacement.
+//! - **Another structure**: the band is the model machine's second mode (≈ 2 kHz); a
+//!   machine whose resonances lie elsewhere needs a library built with its band.
 
 use super::orders::{OrderLine, OrderPlan};
 use crate::signal::window::WindowKind;
@@ -169,7 +222,11 @@ mod tests {
             );
         }
         // No noise: the floor (the lines' Hann leakage) is far below the lines.
-        assert!(noise < 1e-2 * out[0].amplitude, "{noise} vs {}", out[0].amplitude);
+        assert!(
+            noise < 1e-2 * out[0].amplitude,
+            "{noise} vs {}",
+            out[0].amplitude
+        );
     }
 
     /// Band noise alone: the floor estimate matches the spread of the components.
