@@ -36,9 +36,10 @@ use rumqttc::v5::mqttbytes::QoS;
 use rumqttc::v5::Client;
 
 use config::{Method, ServiceConfig, Speed};
+use feeddiag::diagnose::matcher::Matcher;
 use feeddiag::library::SignatureLibrary;
 use feeddiag::record::{RecordMeta, Units};
-use sensor::{session_message, Outbox, Sensor, SpeedCell};
+use sensor::{session_message, LoadedLibrary, Outbox, Sensor, SpeedCell};
 
 /// Run the monitoring service.
 #[derive(Debug, clap::Args)]
@@ -55,8 +56,10 @@ fn log(msg: &str) {
     eprintln!("feeddiag serve: {msg}");
 }
 
-/// Load every library of the configuration, once each.
-fn load_libraries(cfg: &ServiceConfig) -> Result<Vec<Arc<SignatureLibrary>>> {
+/// Load every library of the configuration, once each, and prepare its matcher once: every
+/// stream of every sensor on it starts from a clone sharing the prepared tables (preparing
+/// it per stream cost each sensor its first window's delay when 32 started together).
+fn load_libraries(cfg: &ServiceConfig) -> Result<Vec<Arc<LoadedLibrary>>> {
     cfg.libraries
         .iter()
         .map(|p| {
@@ -66,9 +69,10 @@ fn load_libraries(cfg: &ServiceConfig) -> Result<Vec<Arc<SignatureLibrary>>> {
                 .find(|s| matches!(&s.method, Method::Library { library, .. } if cfg.libraries[*library] == *p))
                 .map(|s| s.key.clone())
                 .unwrap_or_default();
-            SignatureLibrary::load(p)
-                .map(Arc::new)
-                .with_context(|| format!("'{}': {who}.library '{}'", cfg.path.display(), p.display()))
+            let what = || format!("'{}': {who}.library '{}'", cfg.path.display(), p.display());
+            let library = SignatureLibrary::load(p).with_context(what)?;
+            let matcher = Matcher::new(&library).with_context(what)?;
+            Ok(Arc::new(LoadedLibrary { library, matcher }))
         })
         .collect()
 }
@@ -76,7 +80,7 @@ fn load_libraries(cfg: &ServiceConfig) -> Result<Vec<Arc<SignatureLibrary>>> {
 /// Set each sensor's diagnosis up once at start, on a block of the rate it will get, so
 /// that an operating point outside the library, a wrong window or quantity is refused
 /// before the service connects.
-fn probe(cfg: &ServiceConfig, libs: &[Arc<SignatureLibrary>]) -> Result<()> {
+fn probe(cfg: &ServiceConfig, libs: &[Arc<LoadedLibrary>]) -> Result<()> {
     for s in &cfg.sensors {
         let speed = match s.speed {
             Speed::Fixed(hz) => hz,
@@ -89,7 +93,7 @@ fn probe(cfg: &ServiceConfig, libs: &[Arc<SignatureLibrary>]) -> Result<()> {
         };
         let rate = s
             .sample_rate_hz
-            .or(lib.map(|l| l.header().sample_rate_hz))
+            .or(lib.map(|l| l.library.header().sample_rate_hz))
             .unwrap_or(10_000.0);
         let mut meta = RecordMeta::new(rate, &s.name);
         meta.units = Units::Unknown;
@@ -109,8 +113,10 @@ fn probe(cfg: &ServiceConfig, libs: &[Arc<SignatureLibrary>]) -> Result<()> {
                     window_s: s.window_s,
                     hop_s: s.hop_s,
                 };
-                feeddiag::diagnose::session::library_session(
-                    lib.expect("a library sensor has its library"),
+                let lib = lib.expect("a library sensor has its library");
+                feeddiag::diagnose::session::library_session_with(
+                    &lib.library,
+                    lib.matcher.clone(),
                     &req,
                     &meta,
                     &s.input_topic,

@@ -47,7 +47,7 @@ use super::payload::{self, Block};
 use super::status::{unix_now_s, SensorStats, Stats};
 use feeddiag::diagnose::matcher::{Matcher, OperatingPoint};
 use feeddiag::diagnose::session::{
-    bearing_session, library_session, LibraryRequest, Origin, RequestField, SessionError,
+    bearing_session, library_session_with, LibraryRequest, Origin, RequestField, SessionError,
 };
 use feeddiag::diagnose::stream::{
     BearingEstimator, StreamConfig, StreamError, StreamSummary, StreamingDiagnoser,
@@ -182,13 +182,23 @@ fn place(t: &Timing, block_ns: i128, n: usize) -> Place {
     }
 }
 
+/// A library of the configuration, loaded once, with its matcher prepared once: each
+/// stream's session starts from a clone of `matcher`, which shares the prepared tables.
+#[derive(Debug)]
+pub struct LoadedLibrary {
+    /// The library.
+    pub library: SignatureLibrary,
+    /// `library` prepared for matching ([`Matcher::new`]).
+    pub matcher: Matcher,
+}
+
 /// One sensor.
 pub struct Sensor {
     cfg: SensorConfig,
     index: usize,
     stats: Arc<Stats>,
     out: Arc<dyn Outbox>,
-    library: Option<Arc<SignatureLibrary>>,
+    library: Option<Arc<LoadedLibrary>>,
     speed: Arc<SpeedCell>,
     session: Option<Session>,
     timing: Option<Timing>,
@@ -265,7 +275,7 @@ impl Sensor {
         index: usize,
         stats: Arc<Stats>,
         out: Arc<dyn Outbox>,
-        library: Option<Arc<SignatureLibrary>>,
+        library: Option<Arc<LoadedLibrary>>,
         speed: Arc<SpeedCell>,
         archive: Option<Archive>,
     ) -> Self {
@@ -481,8 +491,14 @@ impl Sensor {
                     window_s: self.cfg.window_s,
                     hop_s: self.cfg.hop_s,
                 };
-                let s = library_session(lib, &req, &meta, &self.cfg.input_topic)
-                    .map_err(|e| session_message(&e, &self.cfg))?;
+                let s = library_session_with(
+                    &lib.library,
+                    lib.matcher.clone(),
+                    &req,
+                    &meta,
+                    &self.cfg.input_topic,
+                )
+                .map_err(|e| session_message(&e, &self.cfg))?;
                 (
                     Diag::Library {
                         diag: s.diagnoser,

@@ -169,12 +169,28 @@ pub fn library_session(
     meta: &RecordMeta,
     source: &str,
 ) -> Result<LibrarySession, SessionError> {
-    let header = library.header();
     let matcher = Matcher::new(library).map_err(|e| SessionError::Match {
         field: None,
         origin: Origin::Given,
         source: e,
     })?;
+    library_session_with(library, matcher, request, meta, source)
+}
+
+/// [`library_session`] with `matcher` already prepared from `library` ([`Matcher::new`]):
+/// a service diagnosing many streams against one library prepares it once and hands each
+/// stream a clone (the clones share the prepared tables).
+///
+/// # Errors
+/// As [`library_session`].
+pub fn library_session_with(
+    library: &SignatureLibrary,
+    matcher: Matcher,
+    request: &LibraryRequest,
+    meta: &RecordMeta,
+    source: &str,
+) -> Result<LibrarySession, SessionError> {
+    let header = library.header();
     let given_speed = positive(RequestField::Speed, request.shaft_speed_hz)?;
     let given_freq = positive(RequestField::Excitation, request.excitation_hz)?;
     let given_force = positive(RequestField::Force, request.force_n)?;

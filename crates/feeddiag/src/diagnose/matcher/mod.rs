@@ -378,16 +378,18 @@ use orders::{OrderModel, Query, RunningSums};
 pub struct Matcher {
     config: MatcherConfig,
     schema: Arc<FeatureSchema>,
-    grid: Grid,
+    // The prepared tables are immutable after `with_config` and shared by the clones a
+    // service makes for its sensors (one preparation per library, not per stream).
+    grid: Arc<Grid>,
     /// The generic feature distance (always prepared; used without order features).
-    generic: GenericModel,
+    generic: Arc<GenericModel>,
     quantity: Quantity,
     sample_rate_hz: f64,
     window_samples: usize,
     extractor: Extractor,
     op: Option<OperatingPoint>,
     /// The order-line model, when the library has the order features.
-    orders: Option<OrderModel>,
+    orders: Option<Arc<OrderModel>>,
     /// The windows a stream has matched so far ([`WindowEstimator::combined`]).
     running: Option<RunningSums>,
 }
@@ -460,9 +462,9 @@ impl Matcher {
         Ok(Matcher {
             config,
             schema: Arc::clone(library.schema()),
-            generic,
-            orders,
-            grid,
+            generic: Arc::new(generic),
+            orders: orders.map(Arc::new),
+            grid: Arc::new(grid),
             quantity: header.quantity,
             sample_rate_hz: header.sample_rate_hz,
             window_samples: header.window_samples,
