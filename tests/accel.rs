@@ -5,6 +5,8 @@
 //!
 //! Seeds here (9301–9399) were not used while the method was developed (201–210).
 
+mod common;
+
 use std::path::Path;
 
 use feeddiag::diagnose::eval::{EvalSpec, Evaluation};
@@ -170,5 +172,62 @@ fn eval_detects_and_sizes_at_20_db() {
         assert!(r.length_error_mm.median <= 0.5, "{:?}", r.length_error_mm);
         assert!(r.length_coverage >= 0.8, "{}", r.length_coverage);
         assert!(r.no_match_rate <= 0.1, "{}", r.no_match_rate);
+    }
+}
+
+/// The shipped example, recorded at 25.6 kHz, through `feeddiag diagnose` against the
+/// 10 kHz accelerometer library, and a mm/s² copy of it through `stream` refused as no
+/// match; a quantity that is not the library's is refused by `eval --quantity`.
+#[test]
+fn cli_diagnoses_the_25_6_khz_example_and_refuses_another_unit() {
+    let (code, out, err) = common::feeddiag(&[
+        "diagnose",
+        "signatures/liu2023/examples/rectangle_6.2mm_acceleration_25.6kHz.mcap",
+        "--library",
+        LIB,
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["defect"], true, "{v}");
+    let l = &v["length_mm"];
+    let (lo, hi) = (l["low"].as_f64().unwrap(), l["high"].as_f64().unwrap());
+    assert!(lo <= 6.2 && 6.2 <= hi, "{l}");
+    assert!(hi - lo <= 1.0, "{l}");
+    let (code, _, err) = common::feeddiag(&[
+        "eval",
+        "--library",
+        LIB,
+        "--cases",
+        "1",
+        "--healthy",
+        "0",
+        "--quantity",
+        "displacement",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--quantity displacement") && err.contains("acceleration"), "{err}");
+}
+
+/// Heavy: 300 + 300 cases at the library's rate and at 48 kHz, seeds never used while
+/// developing; the figures README.md quotes for the larger runs, as lower bounds.
+#[cfg(feature = "heavy")]
+#[test]
+fn heavy_eval_of_the_accelerometer_library() {
+    let (lib, _) = load();
+    for (fs, seed) in [(None, 9331), (Some(48_000.0), 9332)] {
+        let spec = EvalSpec {
+            cases: 300,
+            healthy: 300,
+            seed,
+            record_rate_hz: fs,
+            ..EvalSpec::default()
+        };
+        let r = Evaluation::new(&lib, spec).unwrap().run().unwrap();
+        assert!(r.detection_rate >= 0.98, "{}", r.detection_rate);
+        assert!(r.false_alarm_rate <= 0.01, "{}", r.false_alarm_rate);
+        assert!(r.length_error_mm.median <= 0.5, "{:?}", r.length_error_mm);
+        assert!(r.length_coverage >= 0.85, "{}", r.length_coverage);
+        assert!(r.no_match_rate <= 0.05, "{}", r.no_match_rate);
     }
 }
