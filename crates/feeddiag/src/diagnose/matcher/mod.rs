@@ -42,11 +42,25 @@
 //!    normalised: about 1/3 each means the record cannot tell the shapes apart.
 //! 6. **Fit**: `match_quality` is the tail probability of the best fit's `χ²` (on
 //!    `dof − 2` degrees of freedom; the healthy entry's on `dof` when healthy); `no_match`
-//!    below `no_match_p` (default 1e-3), or (with `match_quality` 0) when the record's RMS is more than
-//!    `level_tolerance` (default 2) times off the healthy entry's at its operating point:
-//!    the RMS is the excitation's response, which a defect changes by a few per cent, so a
-//!    record far off it is of another machine, sensor gain or unit, and its order lines
-//!    cannot be compared.
+//!    below `no_match_p` (default 1e-3), or (with `match_quality` 0) when the record's
+//!    level is more than `level_tolerance` (default 2) times off the healthy entry's at
+//!    its operating point: a record far off it is of another machine, sensor gain or
+//!    unit, and its order lines cannot be compared. The level is the excitation's line
+//!    (`exc_line_amp`) where the library holds it, else the RMS: in displacement the RMS
+//!    is the excitation's response, which a defect changes by a few per cent, but in
+//!    acceleration a deep defect's ringing doubles it, while the excitation's line moves
+//!    by under 2 % (issue 11).
+//!
+//! # Blocks of components (accelerometer libraries)
+//! A library may hold the squared-envelope orders `ses_bpfo_*`
+//! ([`crate::features::envelope_orders`]) besides or instead of the raw orders; each
+//! block has its own noise feature (`ord_bpfo_noise`, `ses_bpfo_noise`), so each
+//! component carries its own noise variance, and the blocks are matched together
+//! ([`MatcherConfig::components`] restricts them). The raw orders of a velocity or
+//! acceleration library are divided by `(2π k f)` or `(2π k f)²` with their noise
+//! ([`MatcherConfig::integrate`]): integrated to displacement, they interpolate between
+//! speed nodes as the displacement's do. A displacement library with only raw orders is
+//! matched exactly as before (one noise variance, no scaling).
 //!
 //! # Generic feature distance (other libraries)
 //! 1. **Operating point.** The entries of the record's speed, excitation and force: the
