@@ -206,7 +206,10 @@ fn cli_diagnoses_the_25_6_khz_example_and_refuses_another_unit() {
         "displacement",
     ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--quantity displacement") && err.contains("acceleration"), "{err}");
+    assert!(
+        err.contains("--quantity displacement") && err.contains("acceleration"),
+        "{err}"
+    );
 }
 
 /// Heavy: 300 + 300 cases at the library's rate and at 48 kHz, seeds never used while

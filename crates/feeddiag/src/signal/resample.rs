@@ -100,7 +100,7 @@ impl ResamplePlan {
         }
         let milli = |r: f64| -> Option<u64> {
             let m = (r * 1000.0).round();
-            ((m - r * 1000.0).abs() <= 1e-6 && m >= 1.0 && m < 1e15).then_some(m as u64)
+            ((m - r * 1000.0).abs() <= 1e-6 && (1.0..1e15).contains(&m)).then_some(m as u64)
         };
         let (Some(a), Some(b)) = (milli(from_hz), milli(to_hz)) else {
             return Err(SignalError::BadParameter {
