@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use serde_json::json;
 
 use super::common::print_json;
 use feeddiag::library::{self, format, BuildOptions, Grid, LibraryError, Shard, SignatureLibrary};
@@ -186,32 +185,14 @@ fn info(a: &InfoArgs) -> Result<()> {
     let whole = loaded.is_ok();
     let complete = loaded.as_ref().is_ok_and(SignatureLibrary::is_complete);
     if a.json {
-        print_json(&json!({
-            "file": a.library.display().to_string(),
-            "size_bytes": size,
-            "format": header.format,
-            "format_version": header.format_version,
-            "engine_version": header.engine_version,
-            "whole": whole,
-            "problem": problem,
-            "complete": complete,
-            "entries": header.entries,
-            // null for a library written before the header had its own checksum.
-            "header_crc32": header.header_crc32,
-            "grid_points": header.grid_points,
-            "grid_cells": header.grid_cells,
-            "shard": header.shard,
-            "features": header.features.names,
-            "feature_units": header.features.units,
-            "feature_config": header.feature_config,
-            "sample_rate_hz": header.sample_rate_hz,
-            "window_samples": header.window_samples,
-            "quantity": header.quantity,
-            "units": header.units,
-            "grid_order": header.grid_order,
-            "grid": header.grid,
-            "machine": header.machine,
-        }))?;
+        let file = a.library.display().to_string();
+        let ctx = feeddiag::documents::LibraryInfoContext {
+            file: &file,
+            size_bytes: size,
+            problem: problem.as_deref(),
+            complete,
+        };
+        print_json(&feeddiag::documents::library_info(&ctx, &header))?;
     } else {
         outln!("file            {}", a.library.display())?;
         outln!("size            {size} bytes")?;

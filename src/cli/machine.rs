@@ -3,10 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use serde::Serialize;
-
 use super::common::{print_json, MachineArgs, SpeedArgs};
-use feeddiag::machine::{Derived, Machine, Modal};
 
 /// Arguments of `feeddiag machine`.
 #[derive(Debug, clap::Args)]
@@ -228,26 +225,6 @@ fn fit_name(p: feeddiag::machine::calibrate::FitParameter) -> String {
         .unwrap_or_else(|| format!("{p:?}").to_lowercase())
 }
 
-#[derive(Serialize)]
-struct Report<'a> {
-    motor_speed_rad_s: f64,
-    bpfo_hz: f64,
-    bpfi_hz: f64,
-    bsf_hz: f64,
-    ftf_hz: f64,
-    cage_speed_rad_s: f64,
-    feed_speed_m_s: f64,
-    k_bearing: f64,
-    k_nut: f64,
-    x_b0_m: f64,
-    x_n0_m: f64,
-    natural_frequencies_hz: &'a [f64],
-    damping_ratios: &'a [f64],
-    modal: &'a Modal,
-    derived: &'a Derived,
-    machine: &'a Machine,
-}
-
 /// Run `feeddiag machine`.
 ///
 /// # Errors
@@ -260,7 +237,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let w = a.speed.rad_s(16.0);
     // The model's range of motor speeds (`Problem::validate_operating`'s, as `simulate`
     // checks it).
-    let (lo, hi) = (0.0, 2000.0);
+    let (lo, hi) = feeddiag::documents::MOTOR_SPEED_RANGE_RAD_S;
     if !(w.is_finite() && (lo..=hi).contains(&w)) {
         let flag = if a.speed.rpm.is_some() {
             "--rpm"
@@ -271,38 +248,19 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             "{flag}: a motor speed of {w} rad/s (expected a speed in [{lo}, {hi}] rad/s)"
         );
     }
-    let d = Derived::new(&m)?;
-    let modal = d.modal(&m, m.screw.nut_start_m)?;
-    let geo = m.bearing_geometry();
-    let ff = geo.fault_frequencies(w / (2.0 * std::f64::consts::PI));
-    let r = Report {
-        motor_speed_rad_s: w,
-        bpfo_hz: ff.bpfo_hz,
-        bpfi_hz: ff.bpfi_hz,
-        bsf_hz: ff.bsf_hz,
-        ftf_hz: ff.ftf_hz,
-        cage_speed_rad_s: geo.cage_speed_rad_s(w),
-        feed_speed_m_s: m.feed_speed_m_s(w),
-        k_bearing: d.k_bearing,
-        k_nut: d.k_nut,
-        x_b0_m: d.x_b0_m,
-        x_n0_m: d.x_n0_m,
-        natural_frequencies_hz: &modal.natural_frequencies_hz,
-        damping_ratios: &modal.damping_ratios,
-        modal: &modal,
-        derived: &d,
-        machine: &m,
-    };
+    let r = feeddiag::documents::machine_report(&m, w)?;
+    let (d, modal) = (&r.derived, &r.modal);
+    let ff = (r.bpfo_hz, r.bpfi_hz, r.bsf_hz, r.ftf_hz);
     if a.json {
         return print_json(&r);
     }
     outln!("{}", m.name)?;
     outln!(
         "  at ω_n = {w} rad/s: BPFO {:.4} Hz, BPFI {:.4} Hz, BSF {:.4} Hz, FTF {:.4} Hz",
-        ff.bpfo_hz,
-        ff.bpfi_hz,
-        ff.bsf_hz,
-        ff.ftf_hz
+        ff.0,
+        ff.1,
+        ff.2,
+        ff.3
     )?;
     outln!(
         "  Hertz constants: K_b = {:.4e} N/m^1.5, K_n = {:.4e} N/m^1.5",

@@ -3,10 +3,12 @@
 //! diagnosis and for the library diagnosis.
 //!
 //! One place builds them, so the command line (`features --json`, `diagnose --json`,
-//! `stream` lines, MCAP `/diagnosis` messages), the Python binding (dicts with the same
-//! keys and numbers) and the MQTT service (payloads) say the same thing. Keys are a
-//! contract (DESIGN.md): add freely, rename never.
+//! `stream` lines, MCAP `/diagnosis` messages, `machine --json`, `library info --json`),
+//! the Python binding (dicts with the same keys and numbers) and the MQTT service
+//! (payloads) say the same thing. Keys are a contract (DESIGN.md): add freely, rename
+//! never.
 
+use serde::Serialize;
 use serde_json::{json, Map, Value};
 
 use crate::diagnose::bearing::Diagnosis;
@@ -16,6 +18,8 @@ use crate::diagnose::stream::{
 };
 use crate::features::source::SourceFeatures;
 use crate::features::{Analysis, FeatureVector};
+use crate::library::Header;
+use crate::machine::{Derived, Machine, MachineError, Modal};
 use crate::record::{Record, RecordMeta};
 use crate::signal::window::WindowKind;
 use crate::signal::{AmplitudeSpectrumPlan, SpectralKurtosisPlan, WelchPlan};
@@ -411,6 +415,124 @@ fn features_doc(
         doc.insert("spectra".into(), sp);
     }
     Ok(Value::Object(doc))
+}
+
+/// `machine --json`: a machine's derived constants at a motor speed — the bearing's
+/// defect frequencies, the Hertz constants, the preload deflections, and the linearised
+/// modes of Eq 29 about the preloaded equilibrium at the nut's start — with the machine
+/// itself.
+#[derive(Debug, Clone, Serialize)]
+pub struct MachineReport {
+    /// Motor speed ω_n, rad/s.
+    pub motor_speed_rad_s: f64,
+    /// Ball-pass frequency of the outer race, Hz.
+    pub bpfo_hz: f64,
+    /// Ball-pass frequency of the inner race, Hz.
+    pub bpfi_hz: f64,
+    /// Ball spin frequency, Hz.
+    pub bsf_hz: f64,
+    /// Fundamental train (cage) frequency, Hz.
+    pub ftf_hz: f64,
+    /// Cage speed ω_c, rad/s.
+    pub cage_speed_rad_s: f64,
+    /// Feed speed of the nut, m/s.
+    pub feed_speed_m_s: f64,
+    /// Hertz constant of one bearing ball, N/m^1.5.
+    pub k_bearing: f64,
+    /// Hertz constant of one nut ball, N/m^1.5.
+    pub k_nut: f64,
+    /// Axial preload displacement of each bearing row, m.
+    pub x_b0_m: f64,
+    /// Axial preload displacement of each nut section, m.
+    pub x_n0_m: f64,
+    /// Natural frequencies of the damped modes (Eq 29 linearised), Hz, ascending.
+    pub natural_frequencies_hz: Vec<f64>,
+    /// Their modal damping ratios.
+    pub damping_ratios: Vec<f64>,
+    /// The modal analysis at the nut's start.
+    pub modal: Modal,
+    /// Every derived constant.
+    pub derived: Derived,
+    /// The machine.
+    pub machine: Machine,
+}
+
+/// The lowest and highest motor speeds the model takes, rad/s (those of
+/// [`crate::model::Problem::validate_operating`]): a front end refuses a speed outside
+/// them, in its own words, before calling [`machine_report`].
+pub const MOTOR_SPEED_RANGE_RAD_S: (f64, f64) = (0.0, 2000.0);
+
+/// `machine --json` of `m` at motor speed `speed_rad_s`.
+///
+/// # Errors
+/// A machine whose preload or modes cannot be solved ([`Derived::new`], [`Derived::modal`]).
+pub fn machine_report(m: &Machine, speed_rad_s: f64) -> Result<MachineReport, MachineError> {
+    let d = Derived::new(m)?;
+    let modal = d.modal(m, m.screw.nut_start_m)?;
+    let geo = m.bearing_geometry();
+    let ff = geo.fault_frequencies(speed_rad_s / (2.0 * std::f64::consts::PI));
+    Ok(MachineReport {
+        motor_speed_rad_s: speed_rad_s,
+        bpfo_hz: ff.bpfo_hz,
+        bpfi_hz: ff.bpfi_hz,
+        bsf_hz: ff.bsf_hz,
+        ftf_hz: ff.ftf_hz,
+        cage_speed_rad_s: geo.cage_speed_rad_s(speed_rad_s),
+        feed_speed_m_s: m.feed_speed_m_s(speed_rad_s),
+        k_bearing: d.k_bearing,
+        k_nut: d.k_nut,
+        x_b0_m: d.x_b0_m,
+        x_n0_m: d.x_n0_m,
+        natural_frequencies_hz: modal.natural_frequencies_hz.clone(),
+        damping_ratios: modal.damping_ratios.clone(),
+        modal,
+        derived: d,
+        machine: m.clone(),
+    })
+}
+
+/// What a library description rests on besides its header.
+#[derive(Debug, Clone, Copy)]
+pub struct LibraryInfoContext<'a> {
+    /// The file, as named to the user.
+    pub file: &'a str,
+    /// Its size, bytes.
+    pub size_bytes: u64,
+    /// Why the file does not load, if it does not (`whole` is then false).
+    pub problem: Option<&'a str>,
+    /// Whether it loads and holds every point of its grid (no shard).
+    pub complete: bool,
+}
+
+/// `library info --json`: the header of a library file (format, versions, entries,
+/// checksums, grid, features, machine) and whether the file is whole and complete.
+pub fn library_info(ctx: &LibraryInfoContext<'_>, header: &Header) -> Value {
+    json!({
+        "file": ctx.file,
+        "size_bytes": ctx.size_bytes,
+        "format": header.format,
+        "format_version": header.format_version,
+        "engine_version": header.engine_version,
+        "whole": ctx.problem.is_none(),
+        "problem": ctx.problem,
+        "complete": ctx.complete,
+        "entries": header.entries,
+        // null for a library written before the header had its own checksum.
+        "header_crc32": header.header_crc32,
+        "grid_points": header.grid_points,
+        "grid_cells": header.grid_cells,
+        "shard": header.shard,
+        "features": header.features.names,
+        "feature_units": header.features.units,
+        "feature_config": header.feature_config,
+        "sample_rate_hz": header.sample_rate_hz,
+        "window_samples": header.window_samples,
+        "quantity": header.quantity,
+        "units": header.units,
+        "grid_order": header.grid_order,
+        "grid": header.grid,
+        "machine": header.machine,
+    })
 }
 
 /// The JSON schema of a bearing window message ([`bearing_window`]).
