@@ -105,7 +105,9 @@ pub fn features<'py>(
             .into_iter()
             .find_map(|(f, v)| v.map(|v| format!("{f}={v}")))
         {
-            return Err(err(format!("{arg}: the shaft speed places a bearing's fault frequencies (give bearing=NAME)")));
+            return Err(err(format!(
+                "{arg}: the shaft speed places a bearing's fault frequencies (give bearing=NAME)"
+            )));
         }
     }
     if hop_s.is_some() && window_s.is_none() {

@@ -332,8 +332,9 @@ impl SignatureLibrary {
     /// :meth:`LibraryStream.push` takes chunks of samples (any length) and returns the
     /// windows they complete, :meth:`LibraryStream.finish` the summary. The samples are at
     /// ``sample_rate_hz`` (the library's); the operating point is given here (a stream
-    /// carries no metadata), the quantity too unless it is the library's.
-    #[pyo3(signature = (sample_rate_hz, speed_rad_s = None, freq_hz = None, force_n = None, quantity = None, window_s = None, hop_s = None, *, rpm = None))]
+    /// carries no metadata), the quantity too unless it is the library's;
+    /// ``start_time_s`` is the time of the first sample (the windows' ``start_time_s``).
+    #[pyo3(signature = (sample_rate_hz, speed_rad_s = None, freq_hz = None, force_n = None, quantity = None, window_s = None, hop_s = None, *, rpm = None, start_time_s = 0.0))]
     #[allow(clippy::too_many_arguments)]
     fn streaming(
         &self,
@@ -346,7 +347,13 @@ impl SignatureLibrary {
         window_s: Option<f64>,
         hop_s: Option<f64>,
         rpm: Option<f64>,
+        start_time_s: f64,
     ) -> PyResult<LibraryStream> {
+        if !start_time_s.is_finite() {
+            return Err(err(format!(
+                "start_time_s={start_time_s} (expected a finite time)"
+            )));
+        }
         let Some(fs) = positive("sample_rate_hz", Some(sample_rate_hz))? else {
             return Err(err("sample_rate_hz: needed"));
         };
@@ -366,6 +373,7 @@ impl SignatureLibrary {
         detached(py, move || {
             let mut meta = RecordMeta::new(fs, "x");
             meta.source = "stream".into();
+            meta.start_time_s = start_time_s;
             let s = library_session(&library, &request, &meta, "stream")
                 .map_err(|e| asked.refusal(e, &name, &meta, "stream"))?;
             Ok(LibraryStream {
@@ -612,8 +620,8 @@ pub fn build_library<'py>(
             resume,
             threads,
         };
-        let report = lib::build_library(&grid, &out_path, &options, &report_progress)
-            .map_err(|e| {
+        let report =
+            lib::build_library(&grid, &out_path, &options, &report_progress).map_err(|e| {
                 if e.is_internal() {
                     crate::InternalError::new_err(chain(&e))
                 } else {

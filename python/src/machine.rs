@@ -134,8 +134,7 @@ impl Machine {
     fn __repr__(&self) -> String {
         format!(
             "Machine({:?} at {} rad/s)",
-            self.machine.name,
-            self.report["motor_speed_rad_s"]
+            self.machine.name, self.report["motor_speed_rad_s"]
         )
     }
 }

@@ -79,21 +79,20 @@ impl Record {
         let mut meta = RecordMeta::new(sample_rate_hz, channel);
         meta.units = units_of(units);
         meta.shaft_speed_hz = shaft_hz(speed_rad_s, rpm)?;
-        meta.excitation = match (
-            positive("excitation_hz", excitation_hz)?,
-            positive("force_n", force_n)?,
-        ) {
-            (Some(f), Some(n)) => Some(Excitation {
-                frequency_hz: f,
-                force_n: n,
-            }),
-            (None, None) => None,
-            _ => {
-                return Err(err(
+        meta.excitation =
+            match (
+                positive("excitation_hz", excitation_hz)?,
+                positive("force_n", force_n)?,
+            ) {
+                (Some(f), Some(n)) => Some(Excitation {
+                    frequency_hz: f,
+                    force_n: n,
+                }),
+                (None, None) => None,
+                _ => return Err(err(
                     "excitation_hz and force_n: give both (the excitation F0·sin(2πft)) or neither",
-                ))
-            }
-        };
+                )),
+            };
         meta.source = source.to_string();
         if !start_time_s.is_finite() {
             return Err(err(format!(

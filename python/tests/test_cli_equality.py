@@ -39,7 +39,7 @@ def test_stream_equals_cli(cli, library):
     want_windows, want_summary = lines[:-1], lines[-1]
     rec = feeddiag.read_record(EXAMPLE)
     s = library.streaming(rec.sample_rate_hz, speed_rad_s=16, freq_hz=120, force_n=50,
-                          quantity="displacement")
+                          quantity="displacement", start_time_s=rec.metadata["start_time_s"])
     windows = []
     x = rec.samples
     for k in range(0, len(x), 1024):

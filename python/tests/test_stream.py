@@ -2,6 +2,7 @@
 they are the windows of the whole-record diagnosis."""
 
 import numpy as np
+import pytest
 
 import feeddiag
 from conftest import EXAMPLE
@@ -36,7 +37,9 @@ def test_push_windows_are_the_diagnosis_windows(library):
     rec = feeddiag.read_record(EXAMPLE)
     windows, _ = run(library, rec.samples, [4096] * (len(rec.samples) // 4096) + [len(rec.samples) % 4096])
     d = library.diagnose(rec, speed_rad_s=16, freq_hz=120, force_n=50, quantity="displacement")
-    assert windows == d["windows"]
+    # The record starts after the simulation's settling time; the stream at 0 s.
+    assert [{**w, "start_time_s": 0} for w in windows] == [{**w, "start_time_s": 0} for w in d["windows"]]
+    assert [w["start_time_s"] for w in d["windows"]] == [rec.metadata["start_time_s"] + 0.5 * k for k in range(5)]
 
 
 def test_push_takes_lists_views_and_float32(library):
@@ -53,11 +56,21 @@ def test_push_takes_lists_views_and_float32(library):
     assert len(w32) == 5
 
 
-def test_short_stream_is_diagnosed_at_finish(library):
-    x = feeddiag.read_record(EXAMPLE).samples[:8000]
+def test_finish(library):
+    x = feeddiag.read_record(EXAMPLE).samples
     s = library.streaming(10000, speed_rad_s=16, freq_hz=120, force_n=50)
-    assert s.push(x) == []
+    assert len(s.push(x)) == 5
     windows, summary = s.finish(windows=True)
-    assert len(windows) == 1 and windows[0]["samples"] == 8000
-    assert summary["windows"] == 1 and summary["complete"] is True
-    assert s.finish() == summary  # idempotent
+    assert windows == []  # every window was complete before the end
+    assert summary["type"] == "summary" and summary["windows"] == 5 and summary["complete"] is True
+    assert summary["samples"] == len(x) and summary["unanalysed_tail_samples"] == 0
+    assert s.finish() == summary == s.summary()  # idempotent
+
+
+def test_short_stream_is_refused_at_finish(library):
+    # The library's entries are 1 s windows: a stream that ends before one is complete
+    # cannot be matched (the CLI refuses it the same way).
+    s = library.streaming(10000, speed_rad_s=16, freq_hz=120, force_n=50)
+    assert s.push(feeddiag.read_record(EXAMPLE).samples[:8000]) == []
+    with pytest.raises(feeddiag.Error, match="8000 samples"):
+        s.finish()

@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use super::common::{print_json, MachineArgs, SpeedArgs};
+use anyhow::Context;
 
 /// Arguments of `feeddiag machine`.
 #[derive(Debug, clap::Args)]

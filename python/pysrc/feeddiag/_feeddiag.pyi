@@ -199,6 +199,7 @@ class SignatureLibrary:
         hop_s: Optional[float] = None,
         *,
         rpm: Optional[float] = None,
+        start_time_s: float = 0.0,
     ) -> LibraryStream: ...
 
 def build_library(
