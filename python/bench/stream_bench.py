@@ -44,19 +44,20 @@ def main():
     lib = feeddiag.SignatureLibrary.load(ROOT / "signatures/liu2023/library.jsonl")
     x = signal()
     chunks = [x[k:k + a.chunk] for k in range(0, len(x), a.chunk)]
-    rates = []
+    rates, cpu_rates = [], []
     for _ in range(a.repeats):
         s = lib.streaming(10000.0, speed_rad_s=16.0, freq_hz=120.0, force_n=50.0, quantity="displacement")
         windows = 0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for c in chunks:
             windows += len(s.push(c))
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         assert windows == 19, windows
         rates.append(len(x) / dt)
+        cpu_rates.append(len(x) / dc)
     print(f"python stream, {a.chunk}-sample chunks, {len(x)} samples, {windows} windows: "
           f"best {max(rates)/1e6:.3f} M samples/s, median {statistics.median(rates)/1e6:.3f} M samples/s "
-          f"over {a.repeats} runs")
+          f"over {a.repeats} runs (per CPU second: median {statistics.median(cpu_rates)/1e6:.3f} M)")
 
 
 if __name__ == "__main__":
