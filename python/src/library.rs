@@ -2,7 +2,7 @@
 //! `feeddiag.build_library`.
 
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use numpy::{PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
@@ -11,7 +11,7 @@ use serde_json::Value;
 
 use feeddiag::diagnose::matcher::{Matcher, OperatingPoint};
 use feeddiag::diagnose::session::{
-    library_session, LibraryRequest, Origin, RequestField, SessionError,
+    library_session_with, LibraryRequest, Origin, RequestField, SessionError,
 };
 use feeddiag::diagnose::stream::StreamingDiagnoser;
 use feeddiag::documents;
@@ -32,6 +32,25 @@ pub struct SignatureLibrary {
     inner: Arc<lib::SignatureLibrary>,
     /// The path as given (the documents' `library`).
     name: String,
+    /// The matcher, prepared at the first diagnosis and cloned for each (the clones
+    /// share its tables), as `feeddiag serve` prepares it once per library.
+    matcher: Arc<OnceLock<Matcher>>,
+}
+
+/// The library's prepared matcher (prepared once).
+fn matcher_of(
+    library: &lib::SignatureLibrary,
+    cell: &OnceLock<Matcher>,
+) -> Result<Matcher, SessionError> {
+    if let Some(m) = cell.get() {
+        return Ok(m.clone());
+    }
+    let m = Matcher::new(library).map_err(|e| SessionError::Match {
+        field: None,
+        origin: Origin::Given,
+        source: e,
+    })?;
+    Ok(cell.get_or_init(|| m).clone())
 }
 
 /// What a caller asks, in the binding's keyword arguments.
@@ -152,6 +171,7 @@ impl SignatureLibrary {
         Ok(SignatureLibrary {
             inner: Arc::new(inner),
             name,
+            matcher: Arc::new(OnceLock::new()),
         })
     }
 
@@ -285,12 +305,14 @@ impl SignatureLibrary {
         };
         let request = asked.request()?;
         let library = Arc::clone(&self.inner);
+        let cell = Arc::clone(&self.matcher);
         let name = self.name.clone();
         let doc = detached(py, move || {
             let mut src = RecordSource::new(rec);
             let meta = src.meta().clone();
             let source = meta.source.clone();
-            let s = library_session(&library, &request, &meta, &source)
+            let s = matcher_of(&library, &cell)
+                .and_then(|m| library_session_with(&library, m, &request, &meta, &source))
                 .map_err(|e| asked.refusal(e, &name, &meta, &source))?;
             let (mut diag, op, mut warnings) = (s.diagnoser, s.operating_point, s.warnings);
             let stream = |e: feeddiag::diagnose::stream::StreamError| {
@@ -369,12 +391,14 @@ impl SignatureLibrary {
         };
         let request = asked.request()?;
         let library = Arc::clone(&self.inner);
+        let cell = Arc::clone(&self.matcher);
         let name = self.name.clone();
         detached(py, move || {
             let mut meta = RecordMeta::new(fs, "x");
             meta.source = "stream".into();
             meta.start_time_s = start_time_s;
-            let s = library_session(&library, &request, &meta, "stream")
+            let s = matcher_of(&library, &cell)
+                .and_then(|m| library_session_with(&library, m, &request, &meta, "stream"))
                 .map_err(|e| asked.refusal(e, &name, &meta, "stream"))?;
             Ok(LibraryStream {
                 diag: s.diagnoser,
