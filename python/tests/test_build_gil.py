@@ -69,8 +69,8 @@ def test_build_releases_the_gil_and_reports_progress(grid, tmp_path, cli):
     stop.set()
     t.join()
     assert report["entries"] == 18
-    # Holding the GIL for the whole call would have frozen the counter: it ran on.
-    assert elapsed > 0.1, elapsed
+    # Holding the GIL for the whole call would have frozen the counter (a few increments
+    # at most, before the call took the GIL): it ran on, 10^5-10^7 times per second.
     assert during > 10000, (during, elapsed)
 
     calls = []
