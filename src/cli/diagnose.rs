@@ -41,7 +41,7 @@ use feeddiag::documents::{
 };
 use feeddiag::io::mcap_write::meta_map;
 use feeddiag::io::{open_file_source, McapWriter, SampleSource, VibrationChannel};
-use feeddiag::record::Record;
+use feeddiag::report::{self as rpt, Overview, Provenance, RecordView, WindowRow};
 use feeddiag::simulate::Quantity;
 
 /// Diagnose one file.
@@ -62,6 +62,10 @@ pub struct Args {
     /// Print one JSON document.
     #[arg(long)]
     pub json: bool,
+    /// Also write the diagnosis report: one self-contained HTML page (verdict, the
+    /// record, the evidence, the running estimate, the provenance).
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<PathBuf>,
     /// The analysis windows (as `feeddiag stream`).
     #[command(flatten)]
     pub window: WindowArgs,
@@ -85,6 +89,25 @@ pub struct Args {
     pub quantity: Option<Quantity>,
 }
 
+/// Buckets of the report's waveform overview.
+const OVERVIEW_BUCKETS: usize = 1500;
+
+/// What the report gathers while the file streams through.
+#[derive(Debug)]
+struct ReportSink {
+    overview: Overview,
+    rows: Vec<WindowRow>,
+}
+
+impl ReportSink {
+    fn new() -> Self {
+        ReportSink {
+            overview: Overview::new(OVERVIEW_BUCKETS),
+            rows: Vec::new(),
+        }
+    }
+}
+
 /// Where `run_stream` also sends what it reads and finds.
 struct McapSink<'a, W: std::io::Write> {
     writer: &'a mut McapWriter<W>,
@@ -100,10 +123,17 @@ fn run_stream<W: std::io::Write>(
     windows: &mut Vec<serde_json::Value>,
     keep: bool,
     mut mcap: Option<&mut McapSink<'_, W>>,
+    mut report: Option<&mut ReportSink>,
 ) -> Result<()> {
     let mut buf = Vec::with_capacity(READ_CHUNK);
-    let mut put = |reports: Vec<_>, mcap: &mut Option<&mut McapSink<'_, W>>| -> Result<()> {
+    let mut put = |reports: Vec<_>,
+                   mcap: &mut Option<&mut McapSink<'_, W>>,
+                   report: &mut Option<&mut ReportSink>|
+     -> Result<()> {
         for r in &reports {
+            if let Some(s) = report.as_mut() {
+                s.rows.push(WindowRow::bearing(r));
+            }
             let v = documents::bearing_window(r);
             if let Some(m) = mcap.as_mut() {
                 let t = m.vibration.time_ns(r.start_sample);
@@ -123,11 +153,14 @@ fn run_stream<W: std::io::Write>(
         if let Some(m) = mcap.as_mut() {
             m.writer.write_samples(m.vibration, &buf)?;
         }
+        if let Some(s) = report.as_mut() {
+            s.overview.push(&buf);
+        }
         let reports = diag.push(&buf).map_err(stream_error)?;
-        put(reports, &mut mcap)?;
+        put(reports, &mut mcap, &mut report)?;
     }
     let reports = diag.finish().map_err(stream_error)?;
-    put(reports, &mut mcap)
+    put(reports, &mut mcap, &mut report)
 }
 
 /// Run `feeddiag diagnose` (with `--library`: library matching).
@@ -145,6 +178,13 @@ pub fn run(args: &Args) -> Result<()> {
         if let Some(out) = &args.mcap_out {
             super::paths::refuse_same(p, out, "--plot", "--mcap-out")?;
         }
+    }
+    if let Some(r) = &args.report {
+        let mut inputs = vec![(args.input.file.as_path(), "FILE")];
+        inputs.extend(args.library.as_deref().map(|l| (l, "--library")));
+        inputs.extend(args.plot.as_deref().map(|p| (p, "--plot")));
+        inputs.extend(args.mcap_out.as_deref().map(|m| (m, "--mcap-out")));
+        super::report::check_path(r, &inputs)?;
     }
     if let Some(lib) = &args.library {
         if args.bearing.bearing.is_some() || args.bearing.balls.is_some() {
@@ -194,11 +234,20 @@ pub fn run(args: &Args) -> Result<()> {
     // The per-window JSON is kept only for --json (a day of 1 s windows is 170 000 of them).
     let mut windows: Vec<serde_json::Value> = Vec::new();
     let keep = args.json;
+    let mut sink = args.report.as_ref().map(|_| ReportSink::new());
     match &args.mcap_out {
-        None => run_stream::<std::io::Sink>(src.as_mut(), &mut diag, &mut windows, keep, None)?,
+        None => run_stream::<std::io::Sink>(
+            src.as_mut(),
+            &mut diag,
+            &mut windows,
+            keep,
+            None,
+            sink.as_mut(),
+        )?,
         Some(out) => {
             // Errors of the input are kept aside so that they keep their kind (exit 2).
             let mut failure: Option<anyhow::Error> = None;
+            let mut kept_sink: Option<ReportSink> = None;
             let written = write_atomic(out, |w| {
                 let mut mw = McapWriter::new(w)?;
                 let mut ch = mw.add_vibration_channel(&meta)?;
@@ -222,14 +271,20 @@ pub fn run(args: &Args) -> Result<()> {
                     &summary_schema(),
                     &dmeta,
                 )?;
+                let mut report_sink = sink.take();
                 let mut sink = McapSink {
                     writer: &mut mw,
                     vibration: &mut ch,
                     diagnosis: id,
                 };
-                if let Err(e) =
-                    run_stream(src.as_mut(), &mut diag, &mut windows, keep, Some(&mut sink))
-                {
+                if let Err(e) = run_stream(
+                    src.as_mut(),
+                    &mut diag,
+                    &mut windows,
+                    keep,
+                    Some(&mut sink),
+                    report_sink.as_mut(),
+                ) {
                     failure = Some(e);
                     return Err(std::io::Error::other("input failed"));
                 }
@@ -247,12 +302,14 @@ pub fn run(args: &Args) -> Result<()> {
                 dmeta.insert("windows".into(), diag.summary().running.windows.to_string());
                 mw.write_metadata("feeddiag.diagnosis", dmeta)?;
                 mw.finish()?;
+                kept_sink = report_sink;
                 Ok(())
             });
             if let Some(e) = failure {
                 return Err(e);
             }
             written?;
+            sink = kept_sink;
         }
     }
     let summary = diag.summary();
@@ -265,23 +322,14 @@ pub fn run(args: &Args) -> Result<()> {
 
     if let Some(plot) = &args.plot {
         // The evidence of the representative window, analysed again for its spectrum.
-        let mut again = open_file_source(path, &opts)?;
-        let mut x = Vec::with_capacity(rep.samples);
-        let mut skip = rep.start_sample;
-        let mut buf = Vec::new();
-        while x.len() < rep.samples {
-            buf.clear();
-            if again.read_chunk(&mut buf, READ_CHUNK)? == 0 {
-                break;
-            }
-            let k = usize::try_from(skip).unwrap_or(usize::MAX).min(buf.len());
-            skip -= k as u64;
-            let need = rep.samples - x.len();
-            x.extend(buf[k..].iter().take(need));
-        }
-        let mut wmeta = meta.clone();
-        wmeta.start_time_s = rep.start_time_s;
-        let window = Record::new(x, wmeta);
+        let window = super::report::read_window(
+            path,
+            &opts,
+            &meta,
+            rep.start_sample,
+            rep.start_time_s,
+            rep.samples,
+        )?;
         let mut config = DiagnosisConfig::new(geometry);
         config.shaft_speed_hz = speed;
         let mut est = BearingEstimator::new(config, meta.sample_rate_hz, window.len())
@@ -317,6 +365,81 @@ pub fn run(args: &Args) -> Result<()> {
     let mut warnings = meta.warnings.clone();
     warnings.extend(src.warnings().iter().cloned());
     warnings.extend(notes);
+    if let (Some(out), Some(sink)) = (&args.report, sink) {
+        let window = super::report::read_window(
+            path,
+            &opts,
+            &meta,
+            rep.start_sample,
+            rep.start_time_s,
+            rep.samples,
+        )?;
+        let mut config = DiagnosisConfig::new(geometry);
+        config.shaft_speed_hz = speed;
+        let view = rpt::BearingView::of(&window, config)
+            .map_err(classify)
+            .with_context(ctx)?;
+        let g = geometry;
+        let provenance = Provenance {
+            file: path.display().to_string(),
+            file_sha256: rpt::collect::sha256_file(path).ok(),
+            machine: vec![
+                ("bearing".into(), bearing_name.clone()),
+                (
+                    "bearing geometry".into(),
+                    format!(
+                        "{} elements, ball {} mm, pitch {} mm, contact angle {:.1}°",
+                        g.rolling_elements,
+                        g.ball_diameter_m * 1e3,
+                        g.pitch_diameter_m * 1e3,
+                        g.contact_angle_rad.to_degrees()
+                    ),
+                ),
+            ],
+            operating_point: vec![
+                (
+                    "shaft speed".into(),
+                    format!(
+                        "{:.4} Hz ({:.1} rpm, {})",
+                        d.shaft_speed_hz,
+                        d.shaft_speed_hz * 60.0,
+                        if speed.is_some() {
+                            "given on the command line"
+                        } else {
+                            "from the file"
+                        }
+                    ),
+                ),
+                (
+                    "windows".into(),
+                    format!(
+                        "{} samples, hop {} samples",
+                        summary.window_samples, summary.hop_samples
+                    ),
+                ),
+            ],
+            library: None,
+            engine_version: Provenance::engine_version(),
+            command_line: super::report::command_line(),
+        };
+        let record = RecordView {
+            overview: sink.overview,
+            window,
+        };
+        let html = rpt::bearing_html(&rpt::BearingReport {
+            provenance: &provenance,
+            record: &record,
+            fault: &fault,
+            confidence,
+            window_count: summary.running.windows,
+            no_signal_windows: summary.no_signal_windows,
+            bearing: &bearing_name,
+            view: &view,
+            windows: &sink.rows,
+            warnings: &warnings,
+        });
+        super::report::write(out, &html)?;
+    }
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
@@ -410,12 +533,17 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         mut diag,
         op,
         mut warnings,
+        header,
     } = library_diagnoser(&req, &meta, &path.display().to_string())?;
     let mut windows: Vec<serde_json::Value> = Vec::new();
     let mut buf = Vec::with_capacity(READ_CHUNK);
-    let mut put = |reports: Vec<WindowReport<Estimate>>| {
+    let mut sink = args.report.as_ref().map(|_| ReportSink::new());
+    let mut put = |reports: Vec<WindowReport<Estimate>>, sink: &mut Option<ReportSink>| {
         if args.json {
             windows.extend(reports.iter().map(documents::library_window));
+        }
+        if let Some(s) = sink.as_mut() {
+            s.rows.extend(reports.iter().map(WindowRow::library));
         }
     };
     loop {
@@ -423,23 +551,44 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         if src.read_chunk(&mut buf, READ_CHUNK)? == 0 {
             break;
         }
+        if let Some(s) = sink.as_mut() {
+            s.overview.push(&buf);
+        }
         let reports = diag
             .push(&buf)
             .map_err(stream_error)
             .with_context(|| format!("'{}'", path.display()))?;
-        put(reports);
+        put(reports, &mut sink);
     }
     let reports = diag
         .finish()
         .map_err(stream_error)
         .with_context(|| format!("'{}'", path.display()))?;
-    put(reports);
+    put(reports, &mut sink);
     let summary = diag.summary();
     warnings.extend(src.warnings().iter().cloned());
     warnings.extend(summary.notes.iter().cloned());
     let Some((e, basis)) = documents::library_verdict(&summary) else {
         return Err(super::Internal("a finished stream without a window".into()).into());
     };
+    if let (Some(out), Some(sink)) = (&args.report, sink) {
+        let detail = (basis == "all windows combined")
+            .then(|| diag.estimator().detail_combined(diag.independent_windows()))
+            .flatten();
+        let page = library_report_html(&LibraryReportInputs {
+            args,
+            lib_path,
+            header: &header,
+            meta: &meta,
+            op: &op,
+            summary: &summary,
+            verdict: (e, basis),
+            detail: detail.as_ref(),
+            sink,
+            warnings: &warnings,
+        })?;
+        super::report::write(out, &page)?;
+    }
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {
@@ -502,4 +651,116 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// What the report of a library diagnosis is made of, on the command line's side.
+struct LibraryReportInputs<'a> {
+    args: &'a Args,
+    lib_path: &'a std::path::Path,
+    header: &'a feeddiag::library::Header,
+    meta: &'a feeddiag::record::RecordMeta,
+    op: &'a feeddiag::diagnose::matcher::OperatingPoint,
+    summary: &'a feeddiag::diagnose::stream::StreamSummary<Estimate>,
+    verdict: (&'a Estimate, &'a str),
+    detail: Option<&'a feeddiag::diagnose::matcher::MatchDetail>,
+    sink: ReportSink,
+    warnings: &'a [String],
+}
+
+/// The report page of a library diagnosis: the representative window read again, its
+/// library-free diagnosis with the library's support bearing, the provenance.
+fn library_report_html(r: &LibraryReportInputs<'_>) -> Result<String> {
+    let path = &r.args.input.file;
+    let opts = r.args.input.read_options();
+    let Some(rep) = r.summary.representative.as_ref() else {
+        return Err(super::Internal("a finished stream without a window".into()).into());
+    };
+    let window = super::report::read_window(
+        path,
+        &opts,
+        r.meta,
+        rep.start_sample,
+        rep.start_time_s,
+        rep.samples,
+    )?;
+    let shaft_hz = r.op.speed_rad_s / (2.0 * std::f64::consts::PI);
+    let fc = &r.header.feature_config;
+    let bpfo_hz = fc
+        .bearing
+        .map_or(f64::NAN, |b| b.fault_frequencies(shaft_hz).bpfo_hz);
+    // The library-free view of the same window (a window too short or without a signal
+    // has none; the report says so).
+    let view = fc.bearing.and_then(|b| {
+        let mut c = DiagnosisConfig::new(b);
+        c.shaft_speed_hz = Some(shaft_hz);
+        rpt::BearingView::of(&window, c).ok()
+    });
+    let m = &r.header.machine;
+    let machine = vec![
+        ("machine".into(), m.name.clone()),
+        (
+            "support bearing (orders of its BPFO)".into(),
+            fc.bearing.map_or("none".into(), |g| {
+                format!(
+                    "{} elements, ball {} mm, pitch {} mm, contact angle {:.1}°",
+                    g.rolling_elements,
+                    g.ball_diameter_m * 1e3,
+                    g.pitch_diameter_m * 1e3,
+                    g.contact_angle_rad.to_degrees()
+                )
+            }),
+        ),
+    ];
+    let op = r.op;
+    let operating_point = vec![
+        (
+            "motor speed".into(),
+            format!(
+                "{} rad/s ({:.2} rpm, shaft {:.4} Hz)",
+                op.speed_rad_s,
+                op.speed_rad_s * 60.0 / (2.0 * std::f64::consts::PI),
+                shaft_hz
+            ),
+        ),
+        (
+            "excitation".into(),
+            format!("{} Hz, F0 {} N", op.excitation_hz, op.force_n),
+        ),
+        ("quantity".into(), op.quantity.name().to_string()),
+        (
+            "windows".into(),
+            format!(
+                "{} samples at {} Hz, hop {} samples",
+                r.summary.window_samples, r.meta.sample_rate_hz, r.summary.hop_samples
+            ),
+        ),
+    ];
+    let lib_name = r.lib_path.display().to_string();
+    let provenance = Provenance {
+        file: path.display().to_string(),
+        file_sha256: rpt::collect::sha256_file(path).ok(),
+        machine,
+        operating_point,
+        library: Some(rpt::LibraryInfo::of(&lib_name, r.lib_path, r.header)),
+        engine_version: Provenance::engine_version(),
+        command_line: super::report::command_line(),
+    };
+    let record = RecordView {
+        overview: r.sink.overview.clone(),
+        window,
+    };
+    Ok(rpt::library_html(&rpt::LibraryReport {
+        provenance: &provenance,
+        record: &record,
+        summary: r.summary,
+        verdict: r.verdict,
+        no_signal: documents::no_signal_verdict(r.summary),
+        detail: r.detail,
+        operating_point: r.op,
+        bpfo_hz,
+        orders: fc.orders,
+        library_free: view.as_ref(),
+        windows: &r.sink.rows,
+        warnings: r.warnings,
+    }))
 }

@@ -44,6 +44,10 @@ pub struct Args {
     /// Draw the estimated against the true lengths (SVG).
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    /// Write the evaluation report: one self-contained HTML page (settings, scores,
+    /// confusion, charts, provenance).
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<PathBuf>,
     /// Worker threads [default: all cores]; the result does not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -71,6 +75,11 @@ pub fn run(a: &Args) -> Result<()> {
     }
     if let Some(p) = &a.plot {
         super::paths::refuse_same(p, &a.library, "--plot", "--library")?;
+    }
+    if let Some(r) = &a.report {
+        let mut inputs = vec![(a.library.as_path(), "--library")];
+        inputs.extend(a.plot.as_deref().map(|p| (p, "--plot")));
+        super::report::check_path(r, &inputs)?;
     }
     let healthy = a.healthy.unwrap_or(a.cases);
     for (flag, n) in [("--cases", a.cases), ("--healthy", healthy)] {
@@ -127,6 +136,24 @@ pub fn run(a: &Args) -> Result<()> {
     if let Some(p) = &a.plot {
         feeddiag::diagnose::plot::eval_plot(p, &report)
             .with_context(|| format!("--plot '{}'", p.display()))?;
+    }
+    if let Some(out) = &a.report {
+        let file = a.library.display().to_string();
+        let provenance = feeddiag::report::Provenance {
+            file: file.clone(),
+            file_sha256: None,
+            machine: Vec::new(),
+            operating_point: Vec::new(),
+            library: Some(feeddiag::report::LibraryInfo::of(
+                &file,
+                &a.library,
+                library.header(),
+            )),
+            engine_version: feeddiag::report::Provenance::engine_version(),
+            command_line: super::report::command_line(),
+        };
+        let html = feeddiag::report::eval_html(&report, &provenance);
+        super::report::write(out, &html)?;
     }
     if a.json {
         print_json(&report)

@@ -44,6 +44,8 @@ pub(crate) struct LibraryDiagnoser {
     pub op: OperatingPoint,
     /// The source's warnings and the matching's own (quantity assumed, ...).
     pub warnings: Vec<String>,
+    /// The library's header (for the report's provenance).
+    pub header: feeddiag::library::Header,
 }
 
 /// A positive finite flag value.
@@ -85,6 +87,7 @@ pub(crate) fn library_diagnoser(
             diag: s.diagnoser,
             op: s.operating_point,
             warnings: s.warnings,
+            header: library.header().clone(),
         }),
         Err(e) => Err(session_error(e, req, lib_path, meta, source)),
     }

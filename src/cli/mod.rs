@@ -30,6 +30,7 @@ mod matching;
 mod paths;
 mod plot;
 mod progress;
+mod report;
 mod simulate;
 pub mod stream;
 mod sweep;

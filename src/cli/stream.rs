@@ -225,6 +225,7 @@ pub fn run(args: &Args) -> Result<()> {
             mut diag,
             op,
             warnings,
+            ..
         } = library_diagnoser(&req, &meta, "stdin")?;
         return pump(
             src.as_mut(),

@@ -28,6 +28,7 @@ pub mod noise;
 pub mod numeric;
 pub mod plot;
 pub mod record;
+pub mod report;
 pub mod response;
 pub mod signal;
 pub mod simulate;

@@ -371,6 +371,7 @@ mod orders;
 
 use generic::GenericModel;
 use grid::Grid;
+pub use orders::profile::{ComponentFit, MatchDetail, ShapeProfile};
 use orders::{OrderModel, Query, RunningSums};
 
 /// A library prepared for matching.
@@ -581,6 +582,54 @@ impl Matcher {
         self.check_operating_point(op)?;
         self.generic
             .estimate_mean(&self.grid, &self.config, &self.schema, windows, op)
+    }
+
+    /// What the order-line match of [`Matcher::estimate_features_mean`] rests on: the
+    /// record's components against the best fit's, and the `χ²` profile over length
+    /// (`None` without order features). The estimate is not changed by asking.
+    ///
+    /// # Errors
+    /// As [`Matcher::estimate_features_mean`].
+    pub fn detail_features_mean(
+        &self,
+        windows: &[FeatureVector],
+        op: &OperatingPoint,
+    ) -> Result<Option<MatchDetail>, MatchError> {
+        let Some(om) = &self.orders else {
+            return Ok(None);
+        };
+        if windows.is_empty() {
+            return Err(MatchError::Library("no window to match".into()));
+        }
+        self.check_operating_point(op)?;
+        let mut sums = RunningSums::new(om.len(), *op);
+        for w in windows {
+            sums.add(om, w);
+        }
+        let (y, v, rms) = sums.mean();
+        let query = Query {
+            y: &y,
+            noise_var: v / windows.len() as f64,
+            rms,
+        };
+        om.detail(&self.grid, &self.config, &query, op).map(Some)
+    }
+
+    /// What the running estimate of a stream ([`WindowEstimator::combined`] with
+    /// `independent_windows`) rests on, as [`Matcher::detail_features_mean`]; `None`
+    /// without order features or before the first window.
+    pub fn detail_combined(&self, independent_windows: f64) -> Option<MatchDetail> {
+        let (om, r) = (self.orders.as_ref()?, self.running.as_ref()?);
+        if r.windows == 0 {
+            return None;
+        }
+        let (y, v, rms) = r.mean();
+        let query = Query {
+            y: &y,
+            noise_var: v / independent_windows.max(1.0),
+            rms,
+        };
+        om.detail(&self.grid, &self.config, &query, &r.op).ok()
     }
 
     /// Extract the features of one library-sized window and match them at `op`.

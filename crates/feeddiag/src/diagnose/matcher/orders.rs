@@ -13,6 +13,8 @@ use crate::library::{DefectShape, SignatureLibrary};
 use crate::machine::geometry::BearingGeometry;
 use crate::numeric::gamma::{chi2_isf, chi2_sf};
 
+pub(super) mod profile;
+
 /// A record's order-line components as matched: the components, the noise variance of
 /// one component, and the record's RMS (for the level check).
 #[derive(Debug, Clone, Copy)]

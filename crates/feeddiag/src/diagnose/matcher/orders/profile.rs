@@ -1,0 +1,252 @@
+//! What an order-line match rests on, for the report: the record's components against
+//! the best fit's, and the `χ²` profile over length. It evaluates the very statistic of
+//! [`OrderModel::estimate`] on the same search points, separately (the estimate keeps
+//! its own loop, untouched); `tests` check that the profile's least point is the
+//! estimate's.
+
+use serde::Serialize;
+
+use super::super::grid::Grid;
+use super::super::{MatchError, MatcherConfig, OperatingPoint};
+use super::{Axis, ClassAt, OrderModel, Query};
+use crate::library::DefectShape;
+use crate::numeric::gamma::chi2_isf;
+
+/// One component of the order-line model: the record's and the best fit's.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ComponentFit {
+    /// The feature's name (`ord_bpfo_k1_amp`, `ord_bpfo_k2_re`, …).
+    pub name: String,
+    /// Its order of BPFO.
+    pub order: u32,
+    /// `amp` (|X_1|), `re` or `im` (of `Y_k`, the phase referred to the fundamental's).
+    pub part: &'static str,
+    /// Compared in the `χ²` (not beyond Nyquist nor under an excitation line).
+    pub compared: bool,
+    /// The record's value (record units).
+    pub record: f64,
+    /// The record's noise standard deviation.
+    pub record_sd: f64,
+    /// The best fit's value (the interpolated library at the least-`χ²` point).
+    pub fit: f64,
+    /// The best fit's standard deviation: the library's noise and the model error there.
+    pub fit_sd: f64,
+    /// The healthy entry's value at the operating point.
+    pub healthy: f64,
+}
+
+/// The `χ²` profile over length of one shape: the least `χ²` over depth at each length
+/// of the search.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShapeProfile {
+    /// The shape.
+    pub shape: &'static str,
+    /// (length mm, least `χ²` over depth).
+    pub points: Vec<(f64, f64)>,
+}
+
+/// The evidence of an order-line match.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MatchDetail {
+    /// Every component.
+    pub components: Vec<ComponentFit>,
+    /// Per shape, the `χ²` profile over length.
+    pub profiles: Vec<ShapeProfile>,
+    /// The least `χ²` of the search (the estimate's, when a defect is detected).
+    pub chi2_least: f64,
+    /// Shape, length (mm) and depth (mm) of that point.
+    pub least_at: (&'static str, f64, f64),
+    /// The `χ²` below which a point is in the 95 % set: the 95 % point of `χ²_dof`, and
+    /// at least `chi2_least + interval_chi2`.
+    pub interval_cut: f64,
+    /// Components compared.
+    pub dof: usize,
+}
+
+const LENGTH_STEPS: usize = 10;
+const DEPTH_STEPS: usize = 4;
+
+impl OrderModel {
+    /// The components and the `χ²` profile of the match of [`OrderModel::estimate`].
+    #[allow(clippy::too_many_lines)]
+    pub(in super::super) fn detail(
+        &self,
+        grid: &Grid,
+        config: &MatcherConfig,
+        query: &Query<'_>,
+        op: &OperatingPoint,
+    ) -> Result<MatchDetail, MatchError> {
+        let (yq, vq) = (query.y, query.noise_var);
+        let [bs, be, bf] = grid.brackets(op)?;
+        let n = self.len();
+        let bpfo = self
+            .bearing
+            .fault_frequencies(op.speed_rad_s / (2.0 * std::f64::consts::PI))
+            .bpfo_hz;
+        let df = self.bin_hz;
+        let mask: Vec<bool> = (0..n)
+            .map(|j| {
+                let f = f64::from(self.order[j]) * bpfo;
+                yq[j].is_finite()
+                    && (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df)
+            })
+            .collect();
+        let nu = mask.iter().filter(|&&m| m).count();
+        let g_op: Vec<(Axis, f64)> = [(&bs, Axis::Speed), (&be, Axis::Excitation)]
+            .iter()
+            .filter(|(b, _)| b.len() == 2)
+            .map(|(b, a)| (*a, 4.0 * (b[0].1 * b[1].1).powi(2)))
+            .collect();
+        let mut yc: Vec<Option<ClassAt>> = Vec::with_capacity(grid.classes.len());
+        'class: for c in 0..grid.classes.len() {
+            let mut at = ClassAt {
+                y: vec![0.0; n],
+                v: 0.0,
+                rms: 0.0,
+                rep: 0,
+                model: vec![0.0; n],
+                r2_length: vec![0.0; n],
+                r2_depth: vec![0.0; n],
+            };
+            for &(s, ws) in &bs {
+                for &(e, we) in &be {
+                    for &(f, wf) in &bf {
+                        let w = ws * we * wf;
+                        let Some(&i) = grid.at.get(&(c, s, e, f)) else {
+                            yc.push(None);
+                            continue 'class;
+                        };
+                        for j in 0..n {
+                            at.y[j] += w * self.y[i][j];
+                            at.r2_length[j] += w * self.r2[Axis::Length as usize][i][j];
+                            at.r2_depth[j] += w * self.r2[Axis::Depth as usize][i][j];
+                            for &(axis, g) in &g_op {
+                                at.model[j] += w * g * self.r2[axis as usize][i][j];
+                            }
+                        }
+                        at.v += w * self.v[i];
+                    }
+                }
+            }
+            yc.push(Some(at));
+        }
+        let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
+        let (nl, nd) = (grid.lengths.len(), grid.depths.len());
+        let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
+        let mut profiles = Vec::new();
+        let mut least = (f64::INFINITY, "none", f64::NAN, f64::NAN);
+        let mut fit = vec![f64::NAN; n];
+        let mut fit_var = vec![f64::NAN; n];
+        for &shape in &self.shapes {
+            let mut points = Vec::new();
+            for a in 0..steps(nl, LENGTH_STEPS) {
+                let (li, t) = if nl > 1 {
+                    let li = (a / LENGTH_STEPS).min(nl - 2);
+                    (li, a as f64 / LENGTH_STEPS as f64 - li as f64)
+                } else {
+                    (0, 0.0)
+                };
+                let length_mm = if nl > 1 {
+                    grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
+                } else {
+                    grid.lengths[0]
+                };
+                let mut best_here = f64::INFINITY;
+                for b in 0..steps(nd, DEPTH_STEPS) {
+                    let (di, u) = if nd > 1 {
+                        let di = (b / DEPTH_STEPS).min(nd - 2);
+                        (di, b as f64 / DEPTH_STEPS as f64 - di as f64)
+                    } else {
+                        (0, 0.0)
+                    };
+                    let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
+                        let l = (li + dl).min(nl - 1);
+                        let d = (di + dd).min(nd - 1);
+                        self.grid.get(&(shape, d, l)).and_then(|&c| yc[c].as_ref())
+                    };
+                    let (Some(c00), Some(c10), Some(c01), Some(c11)) =
+                        (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
+                    else {
+                        continue;
+                    };
+                    let cs = [c00, c10, c01, c11];
+                    let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
+                    let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
+                    let v = vq + cs.iter().zip(&w).map(|(c, w)| w * c.v).sum::<f64>();
+                    let mut chi2 = 0.0;
+                    let mut ys = vec![0.0; n];
+                    let mut vs = vec![0.0; n];
+                    for j in 0..n {
+                        let (mut yj, mut var) = (0.0, v);
+                        for (c, &wc) in cs.iter().zip(&w) {
+                            yj += wc * c.y[j];
+                            var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
+                        }
+                        ys[j] = yj;
+                        vs[j] = var;
+                        if !mask[j] {
+                            continue;
+                        }
+                        let d = yq[j] - yj;
+                        if d.is_finite() {
+                            chi2 += d * d / var.max(f64::MIN_POSITIVE);
+                        }
+                    }
+                    best_here = best_here.min(chi2);
+                    if chi2 < least.0 {
+                        let depth_mm = if nd > 1 {
+                            (grid.depths[di].ln()
+                                + u * (grid.depths[di + 1] / grid.depths[di]).ln())
+                            .exp()
+                        } else {
+                            grid.depths[0]
+                        };
+                        least = (chi2, shape.name(), length_mm, depth_mm);
+                        fit = ys;
+                        fit_var = vs;
+                    }
+                }
+                if best_here.is_finite() {
+                    points.push((length_mm, best_here));
+                }
+            }
+            if shape != DefectShape::None {
+                profiles.push(ShapeProfile {
+                    shape: shape.name(),
+                    points,
+                });
+            }
+        }
+        let components = (0..n)
+            .map(|j| {
+                let name = self.names[j].clone();
+                let part = if name.ends_with("_re") {
+                    "re"
+                } else if name.ends_with("_im") {
+                    "im"
+                } else {
+                    "amp"
+                };
+                ComponentFit {
+                    name,
+                    order: self.order[j],
+                    part,
+                    compared: mask[j],
+                    record: yq[j],
+                    record_sd: vq.sqrt(),
+                    fit: fit[j],
+                    fit_sd: (fit_var[j] - vq).max(0.0).sqrt(),
+                    healthy: healthy.map_or(f64::NAN, |h| h.y[j]),
+                }
+            })
+            .collect();
+        Ok(MatchDetail {
+            components,
+            profiles,
+            chi2_least: least.0,
+            least_at: (least.1, least.2, least.3),
+            interval_cut: chi2_isf(nu as f64, 0.05).max(least.0 + config.interval_chi2),
+            dof: nu,
+        })
+    }
+}
