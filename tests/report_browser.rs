@@ -3,7 +3,9 @@
 //! checks that the screenshot is not blank (its pixels are not one colour) and that the
 //! page made no network request: Chromium runs with every host name unresolvable and a
 //! proxy that is a socket of this test, so any request (http, https, a font, an image)
-//! reaches the socket; a control page with a remote image must reach it (the check can
+//! reaches the socket, which records its host; the browser's own background requests
+//! (its update and time services: `BROWSER_HOSTS`, and whatever a blank page asks for)
+//! are left out; a control page with a remote image must be caught (the check can
 //! fail). The page's HTML is also checked for anything that names a resource (`src=`,
 //! `href=`, `url(`, `@import`, `<script`, `http://`, `https://`). The shipped example's
 //! report must be under 1 MB.
@@ -16,8 +18,7 @@ use std::io::Read;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 fn bin() -> &'static str {
@@ -50,34 +51,74 @@ fn data_dir() -> Option<PathBuf> {
     d.join("cwru/130.mat").is_file().then_some(d)
 }
 
-/// A socket that counts the connections made to it (Chromium's proxy).
+/// Hosts Chromium 156 (Debian) asks for on its own, whatever the page, despite
+/// `--disable-background-networking` and `--disable-component-update`: the component
+/// updater, network time, account sign-in, safe browsing. Requests to them are the
+/// browser's, not the page's (a blank page makes them too); every other host is the
+/// page's.
+const BROWSER_HOSTS: &[&str] = &[
+    "update.googleapis.com",
+    "clients1.google.com",
+    "clients2.google.com",
+    "accounts.google.com",
+    "redirector.gvt1.com",
+    "safebrowsing.googleapis.com",
+    "optimizationguide-pa.googleapis.com",
+    "content-autofill.googleapis.com",
+    "www.google.com",
+];
+
+/// A socket that records the host of each request made to it (Chromium's proxy).
 struct Proxy {
     port: u16,
-    hits: Arc<AtomicUsize>,
+    hosts: Arc<Mutex<Vec<String>>>,
+}
+
+/// The host of a proxy request's first line (`CONNECT host:443 …`, `GET http://host/… …`).
+fn host_of(line: &str) -> String {
+    let target = line.split_whitespace().nth(1).unwrap_or("");
+    let t = target
+        .trim_start_matches("http://")
+        .trim_start_matches("https://")
+        .trim_start_matches("ws://");
+    let hostport = t.split('/').next().unwrap_or("");
+    hostport
+        .rsplit_once(':')
+        .map_or(hostport, |(h, _)| h)
+        .to_ascii_lowercase()
 }
 
 impl Proxy {
     fn start() -> Proxy {
         let l = TcpListener::bind("127.0.0.1:0").unwrap();
         let port = l.local_addr().unwrap().port();
-        let hits = Arc::new(AtomicUsize::new(0));
-        let h = Arc::clone(&hits);
+        let hosts = Arc::new(Mutex::new(Vec::new()));
+        let h = Arc::clone(&hosts);
         std::thread::spawn(move || {
             for s in l.incoming() {
                 let Ok(mut s) = s else { break };
-                h.fetch_add(1, Ordering::SeqCst);
-                let _ = s.set_read_timeout(Some(Duration::from_millis(200)));
-                let mut buf = [0u8; 1024];
-                let _ = s.read(&mut buf);
+                let _ = s.set_read_timeout(Some(Duration::from_millis(300)));
+                let mut buf = [0u8; 2048];
+                let n = s.read(&mut buf).unwrap_or(0);
+                let text = String::from_utf8_lossy(&buf[..n]);
+                let line = text.lines().next().unwrap_or("(no request line)");
+                h.lock().unwrap().push(host_of(line));
                 // Dropped: the request fails, the page goes on.
             }
         });
-        Proxy { port, hits }
+        Proxy { port, hosts }
     }
 }
 
-/// Chromium's screenshot of `page` (1200 × 2400 px) and the connections its proxy saw.
-fn screenshot(chrome: &Path, page: &Path, out: &Path, profile: &Path) -> usize {
+/// Chromium's screenshot of `page` (1200 × 2400 px) and the hosts its proxy was asked
+/// for, those of [`BROWSER_HOSTS`] and of `baseline` left out.
+fn screenshot(
+    chrome: &Path,
+    page: &Path,
+    out: &Path,
+    profile: &Path,
+    baseline: &[String],
+) -> Vec<String> {
     let proxy = Proxy::start();
     let status = Command::new(chrome)
         .args([
@@ -107,8 +148,10 @@ fn screenshot(chrome: &Path, page: &Path, out: &Path, profile: &Path) -> usize {
         .expect("chromium runs");
     assert!(status.success(), "chromium failed on {}", page.display());
     // Let a late connection land before counting.
-    std::thread::sleep(Duration::from_millis(300));
-    proxy.hits.load(Ordering::SeqCst)
+    std::thread::sleep(Duration::from_millis(400));
+    let mut hosts = proxy.hosts.lock().unwrap().clone();
+    hosts.retain(|h| !BROWSER_HOSTS.contains(&h.as_str()) && !baseline.contains(h));
+    hosts
 }
 
 /// The pixels of an 8-bit RGB or RGBA PNG (Chromium's screenshots), decoded here.
@@ -224,7 +267,7 @@ fn run(args: &[&str]) {
     );
 }
 
-fn check_page(chrome: &Path, dir: &Path, page: &Path) {
+fn check_page(chrome: &Path, dir: &Path, page: &Path, baseline: &[String]) {
     let html = std::fs::read_to_string(page).unwrap();
     assert!(html.starts_with("<!DOCTYPE html>"));
     assert!(html.contains("<svg"), "{}: no chart", page.display());
@@ -236,11 +279,16 @@ fn check_page(chrome: &Path, dir: &Path, page: &Path) {
     );
     let name = page.file_stem().unwrap().to_string_lossy().into_owned();
     let png = dir.join(format!("{name}.png"));
-    let hits = screenshot(chrome, page, &png, &dir.join(format!("profile-{name}")));
-    assert_eq!(
-        hits,
-        0,
-        "{}: the page made {hits} network request(s)",
+    let hosts = screenshot(
+        chrome,
+        page,
+        &png,
+        &dir.join(format!("profile-{name}")),
+        baseline,
+    );
+    assert!(
+        hosts.is_empty(),
+        "{}: the page made network requests to {hosts:?}",
         page.display()
     );
     let (share, colours) = ink(&png);
@@ -264,22 +312,38 @@ fn reports_render_in_chromium_without_network() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
 
-    // The control: a page with a remote image must reach the proxy.
+    // The browser's own requests: those of a blank page.
+    let blank = d.join("blank.html");
+    std::fs::write(
+        &blank,
+        "<!DOCTYPE html><html><body><p>blank</p></body></html>",
+    )
+    .unwrap();
+    let baseline = screenshot(
+        &chrome,
+        &blank,
+        &d.join("blank.png"),
+        &d.join("profile-blank"),
+        &[],
+    );
+    eprintln!("hosts Chromium asks for on its own beyond the known ones: {baseline:?}");
+    // The control: a page with a remote image must be caught.
     let control = d.join("control.html");
     std::fs::write(
         &control,
         "<!DOCTYPE html><html><body><p>control</p><img src=\"http://feeddiag-report-test.invalid/x.png\"></body></html>",
     )
     .unwrap();
-    let hits = screenshot(
+    let hosts = screenshot(
         &chrome,
         &control,
         &d.join("control.png"),
         &d.join("profile-control"),
+        &baseline,
     );
     assert!(
-        hits > 0,
-        "the network check saw no request from a page that makes one"
+        hosts.iter().any(|h| h == "feeddiag-report-test.invalid"),
+        "the network check missed the request of a page that makes one: {hosts:?}"
     );
 
     // The shipped example against the shipped library.
@@ -310,7 +374,7 @@ fn reports_render_in_chromium_without_network() {
     ] {
         assert!(html.contains(part), "the example's report lacks '{part}'");
     }
-    check_page(&chrome, d, &example);
+    check_page(&chrome, d, &example, &baseline);
 
     // A small evaluation.
     let eval = d.join("eval.html");
@@ -327,7 +391,7 @@ fn reports_render_in_chromium_without_network() {
         "--report",
         eval.to_str().unwrap(),
     ]);
-    check_page(&chrome, d, &eval);
+    check_page(&chrome, d, &eval, &baseline);
 
     // CWRU 130 (outer race, 0.007 in) with the drive-end bearing.
     match data_dir() {
@@ -346,7 +410,7 @@ fn reports_render_in_chromium_without_network() {
                 html.contains("Fault: outer race"),
                 "CWRU 130 is an outer-race fault"
             );
-            check_page(&chrome, d, &cwru);
+            check_page(&chrome, d, &cwru, &baseline);
         }
         None => eprintln!(
             "CWRU 130 skipped: ../shared/data/cwru/130.mat is absent (or set FEEDDIAG_DATA)"

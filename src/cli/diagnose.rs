@@ -388,7 +388,7 @@ pub fn run(args: &Args) -> Result<()> {
                 (
                     "bearing geometry".into(),
                     format!(
-                        "{} elements, ball {} mm, pitch {} mm, contact angle {:.1}°",
+                        "{} elements, ball {:.3} mm, pitch {:.3} mm, contact angle {:.1}°",
                         g.rolling_elements,
                         g.ball_diameter_m * 1e3,
                         g.pitch_diameter_m * 1e3,
@@ -702,7 +702,7 @@ fn library_report_html(r: &LibraryReportInputs<'_>) -> Result<String> {
             "support bearing (orders of its BPFO)".into(),
             fc.bearing.map_or("none".into(), |g| {
                 format!(
-                    "{} elements, ball {} mm, pitch {} mm, contact angle {:.1}°",
+                    "{} elements, ball {:.3} mm, pitch {:.3} mm, contact angle {:.1}°",
                     g.rolling_elements,
                     g.ball_diameter_m * 1e3,
                     g.pitch_diameter_m * 1e3,

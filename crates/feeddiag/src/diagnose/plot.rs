@@ -56,6 +56,15 @@ pub fn envelope_chart(
     let norm = if median > 0.0 { median } else { 1.0 };
     let points: Vec<(f64, f64)> = points.into_iter().map(|(f, a)| (f, a / norm)).collect();
     let ymax = points.iter().map(|p| p.1).fold(0.0, f64::max);
+    // The thresholds of the evidence must show too (a healthy record's may lie above its
+    // spectrum).
+    let top_threshold = evidence
+        .iter()
+        .flat_map(|e| e.harmonics.iter())
+        .map(|h| 10f64.powf(h.threshold_db / 20.0) * h_floor(spec, df, norm, h))
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max);
+    let ymax = ymax.max(top_threshold);
     let ymax = if ymax > 0.0 { ymax * 1.12 } else { 1.0 };
     let y_label = if analysis.prewhitened {
         "SES of the whitened signal / its median"
@@ -87,14 +96,7 @@ pub fn envelope_chart(
         });
     }
     if !evidence.is_empty() {
-        let bin = |f: f64| -> f64 {
-            let k = (f / df).round();
-            if k.is_finite() && k >= 0.0 {
-                spec.get(k as usize).copied().unwrap_or(f64::NAN) / norm
-            } else {
-                f64::NAN
-            }
-        };
+        let bin = |f: f64| bin_at(spec, df, norm, f);
         let mut thresholds = Vec::new();
         let mut counted = Vec::new();
         let mut level = f64::NAN;
@@ -138,6 +140,21 @@ pub fn envelope_chart(
         });
     }
     c
+}
+
+/// The spectrum's value at the bin of `f`, over `norm`.
+fn bin_at(spec: &[f64], df: f64, norm: f64, f: f64) -> f64 {
+    let k = (f / df).round();
+    if k.is_finite() && k >= 0.0 {
+        spec.get(k as usize).copied().unwrap_or(f64::NAN) / norm
+    } else {
+        f64::NAN
+    }
+}
+
+/// The local floor of a harmonic's line (over `norm`): its peak over its height.
+fn h_floor(spec: &[f64], df: f64, norm: f64, h: &super::bearing::HarmonicEvidence) -> f64 {
+    bin_at(spec, df, norm, h.peak_hz) / 10f64.powf(h.db_above_floor / 20.0)
 }
 
 /// [`envelope_chart`] without the evidence, as an SVG document.

@@ -113,15 +113,15 @@ fn formatter(axis: &Axis, range: (f64, f64)) -> impl Fn(&f64) -> String {
     move |v: &f64| {
         let v = *v;
         match ticks {
+            _ if v == 0.0 => "0".into(),
             Ticks::Scientific => format!("{v:.1e}"),
             Ticks::Integer => format!("{v:.0}"),
-            Ticks::Auto if v == 0.0 => "0".into(),
             Ticks::Auto if log || v.abs() >= 1e5 || v.abs() < 1e-3 => {
                 if (1e-2..1e4).contains(&v.abs()) {
                     let s = format!("{v:.3}");
                     s.trim_end_matches('0').trim_end_matches('.').to_string()
                 } else {
-                    format!("{v:.0e}")
+                    format!("{v:.1e}")
                 }
             }
             Ticks::Auto => format!("{v:.decimals$}"),

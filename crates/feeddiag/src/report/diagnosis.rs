@@ -101,17 +101,13 @@ fn waveform_chart(record: &RecordView) -> Result<Chart, &'static str> {
     }
     let start = record.window.meta.start_time_s;
     let end = start + record.window.len() as f64 / meta.sample_rate_hz;
-    let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
-        (a.0.min(p.1), a.1.max(p.1))
-    });
     Ok(Chart::new(
         format!(
             "waveform ({} samples, min–max per {} samples)",
             record.overview.samples, record.overview.bucket
         ),
         Axis::linear("time (s)"),
-        Axis::linear(format!("{} ({})", meta.channel, meta.units.symbol()))
-            .ticks(Ticks::Scientific),
+        Axis::linear(format!("{} ({})", meta.channel, meta.units.symbol())),
     )
     .size(1000, 380)
     .legend(Legend::UpperRight)
@@ -127,11 +123,6 @@ fn waveform_chart(record: &RecordView) -> Result<Chart, &'static str> {
         colour: Colour::BLUE,
         dashed: false,
         width: 1,
-    })
-    .with(Layer::Level {
-        label: None,
-        y: 0.5 * (lo + hi),
-        colour: Colour::LIGHT,
     }))
 }
 
@@ -273,7 +264,7 @@ fn orders_chart(d: &MatchDetail, units: &str) -> Chart {
         Axis::linear("order of BPFO k (|X1| at 1; Re Y_k left, Im Y_k right of k)")
             .range(0.4, f64::from(kmax) + 0.6)
             .ticks(Ticks::Integer),
-        Axis::linear(format!("component ({units})")).ticks(Ticks::Scientific),
+        Axis::linear(format!("component ({units})")),
     )
     .legend(Legend::UpperRight);
     c.push(Layer::Level {
@@ -520,7 +511,7 @@ fn library_free_section(page: &mut Page, view: &BearingView, intro: &str) {
         page,
         kurtogram_chart(view),
         "kurtogram",
-        "Spectral kurtosis of the whitened window by band and level (Antoni's fast kurtogram); the outlined band is demodulated for the kurtogram-band spectrum.",
+        "Spectral kurtosis of the whitened window by band and level (Antoni's fast kurtogram). The outlined band, demodulated for the kurtogram-band spectrum, is the one of largest SK among the bands wide enough for the envelope analysis of the fault frequencies (narrower bands may show a larger SK).",
     );
     evidence_table(page, view);
 }
