@@ -111,14 +111,19 @@ fn formatter(axis: &Axis, range: (f64, f64)) -> impl Fn(&f64) -> String {
         2
     };
     move |v: &f64| {
-        let v = *v;
+        // A tick a rounding error away from zero is zero.
+        let v = if span > 0.0 && v.abs() < span * 1e-9 {
+            0.0
+        } else {
+            *v
+        };
         match ticks {
             _ if v == 0.0 => "0".into(),
             Ticks::Scientific => format!("{v:.1e}"),
             Ticks::Integer => format!("{v:.0}"),
             Ticks::Auto if log || v.abs() >= 1e5 || v.abs() < 1e-3 => {
-                if (1e-2..1e4).contains(&v.abs()) {
-                    let s = format!("{v:.3}");
+                if (1e-4..1e5).contains(&v.abs()) {
+                    let s = format!("{v:.4}");
                     s.trim_end_matches('0').trim_end_matches('.').to_string()
                 } else {
                     format!("{v:.1e}")
