@@ -301,3 +301,49 @@ pub fn heat_map(path: &Path, map: &HeatMap) -> Result<(), PlotError> {
     }
     write_chart(path, &map.chart())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_chart_is_an_svg_with_its_labels_and_scales_in_a_page() {
+        let c = Chart::new("t", Axis::linear("time (s)"), Axis::log("amplitude (m)"))
+            .with(Layer::Line {
+                label: Some("x".into()),
+                points: vec![(0.0, 1e-6), (1.0, 1e-3), (2.0, 0.0)],
+                colour: Colour::BLUE,
+                dashed: false,
+                width: 1,
+            })
+            .with(Layer::Span {
+                label: Some("interval".into()),
+                from: 0.5,
+                to: 1.5,
+                colour: Colour::ORANGE,
+            });
+        let s = svg(&c).unwrap();
+        assert!(s.starts_with("<svg") && s.contains("time (s)") && s.contains("amplitude (m)"));
+        let r = responsive(&s);
+        assert!(
+            r.starts_with("<svg viewBox=\"0 0 1000 520\""),
+            "{}",
+            &r[..80]
+        );
+        assert!(!r.contains("xmlns") && !r.contains("http"));
+    }
+
+    #[test]
+    fn nothing_to_draw_is_an_error_not_a_panic() {
+        let c = Chart::new("empty", Axis::linear("x"), Axis::log("y")).with(Layer::Line {
+            label: None,
+            points: vec![(0.0, 0.0), (1.0, -1.0)],
+            colour: Colour::BLUE,
+            dashed: false,
+            width: 1,
+        });
+        assert!(matches!(svg(&c), Err(PlotError::Empty { .. })));
+        let bad = Chart::new("bad", Axis::linear("x").range(1.0, 1.0), Axis::linear("y"));
+        assert!(matches!(svg(&bad), Err(PlotError::Empty { .. })));
+    }
+}

@@ -312,3 +312,48 @@ mod erased {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overview_keeps_extremes_in_bounded_buckets() {
+        let mut o = Overview::new(16);
+        let n = 100_003usize;
+        let x: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1000) as f64).collect();
+        for c in x.chunks(777) {
+            o.push(c);
+        }
+        assert_eq!(o.samples, n as u64);
+        assert!(o.buckets.len() < 32, "{} buckets", o.buckets.len());
+        let lo = o.buckets.iter().map(|b| b.0).fold(f64::INFINITY, f64::min);
+        let hi = o
+            .buckets
+            .iter()
+            .map(|b| b.1)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!((lo, hi), (0.0, 999.0));
+        // Every full bucket's extremes are those of its samples.
+        let b = o.bucket as usize;
+        for (k, &(mn, mx)) in o.buckets.iter().enumerate() {
+            let s = &x[k * b..(k + 1) * b];
+            assert_eq!(mn, s.iter().copied().fold(f64::INFINITY, f64::min));
+            assert_eq!(mx, s.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        }
+    }
+
+    #[test]
+    fn sha256_of_a_known_text() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("abc");
+        std::fs::write(&p, b"abc").unwrap();
+        let (h, n) = sha256_file(&p).unwrap();
+        assert_eq!(n, 3);
+        // FIPS 180-2, appendix B.1.
+        assert_eq!(
+            h,
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
+}

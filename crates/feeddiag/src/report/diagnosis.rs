@@ -128,7 +128,10 @@ fn waveform_chart(record: &RecordView) -> Result<Chart, &'static str> {
 
 /// The amplitude spectrum of the representative window up to `fmax`, peak-held into at
 /// most 1600 points.
-fn spectrum_points(record: &RecordView, fmax: f64) -> Result<(Vec<(f64, f64)>, f64), &'static str> {
+/// Points of a spectrum, and its bin width, Hz.
+type Spectrum = (Vec<(f64, f64)>, f64);
+
+fn spectrum_points(record: &RecordView, fmax: f64) -> Result<Spectrum, &'static str> {
     let w = &record.window;
     let fs = w.meta.sample_rate_hz;
     let mut plan = AmplitudeSpectrumPlan::new(w.len(), fs, WindowKind::Hann)
