@@ -106,7 +106,7 @@ fn formatter(axis: &Axis, range: (f64, f64)) -> impl Fn(&f64) -> String {
     let log = axis.scale == Scale::Log;
     let span = (range.1 - range.0).abs();
     let decimals = if span > 0.0 {
-        (2.0 - span.log10().floor()).clamp(0.0, 6.0) as usize
+        (1.0 - span.log10().floor()).clamp(0.0, 6.0) as usize
     } else {
         2
     };
