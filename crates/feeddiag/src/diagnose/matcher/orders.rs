@@ -13,6 +13,8 @@ use crate::library::{DefectShape, SignatureLibrary};
 use crate::machine::geometry::BearingGeometry;
 use crate::numeric::gamma::{chi2_isf, chi2_sf};
 
+pub(super) mod profile;
+
 /// A record's order-line components as matched: the components, the noise variance of
 /// each component, and the record's level (for the level check: the excitation's line
 /// where the library has it, else the RMS).
