@@ -66,6 +66,35 @@ fn shipped_library_matches_its_grid_and_machine() {
     assert_eq!(e.features.unit("rms"), Some("m"));
 }
 
+/// Cells whose defects resolve to the same profile (deeper than the ball can fall:
+/// the drop is the geometric limit) share their sweep and noise-free trajectories in a
+/// build; their entries are still the shipped ones, byte for byte: rectangles 1 mm long
+/// 0.032–1 mm deep (the limit is 0.0285 mm) and half-sines 5 mm long 0.316 and 1 mm
+/// deep (0.264 mm), at 16 rad/s, built together.
+#[test]
+fn cells_of_one_profile_share_their_simulations_and_keep_their_bytes() {
+    let path = dir().join("library.jsonl");
+    let (_, lines) = parse(&path, &std::fs::read(&path).unwrap()).unwrap();
+    let grid = Grid::load(&dir().join("grid.toml")).unwrap();
+    let ns = grid.speeds_rad_s.len();
+    // Defect index 1 + shape·100 + depth·10 + length.
+    let cells: Vec<usize> = [61, 71, 81, 91, 185, 195]
+        .iter()
+        .map(|d| d * ns + 1)
+        .collect();
+    let rebuilt = build_cells(&grid, &cells).unwrap();
+    for rec in &rebuilt {
+        for e in &rec.entries {
+            assert_eq!(
+                lines[e.index].to_line().unwrap(),
+                e.to_line().unwrap(),
+                "entry {} differs",
+                e.index
+            );
+        }
+    }
+}
+
 #[test]
 fn rebuilding_a_slice_reproduces_the_entries_exactly() {
     let path = dir().join("library.jsonl");

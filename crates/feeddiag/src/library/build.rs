@@ -5,13 +5,15 @@
 //!
 //! Parallel with rayon over cells and, inside a cell, over its points and its sweep. The
 //! healthy reference curve of each speed is swept once and shared by the cells of that
-//! speed.
+//! speed; cells whose defects resolve to the same profile (deeper than the ball can
+//! fall) share their sweep and their noise-free trajectories ([`Shared`]).
 //! Finished cells go to the [journal](super::journal) as they complete, in whatever
 //! order; the library file is written at the end, in grid order, so its bytes depend on
 //! neither the thread count nor the scheduling nor interruptions.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -25,6 +27,8 @@ use super::spec::{DefectNode, DefectShape};
 use super::LibraryError;
 use crate::features::{FeatureExtractor, FeatureSchema};
 use crate::machine::Derived;
+use crate::model::FeedSystem;
+use crate::record::Record;
 use crate::response::resonance::{classify, Context};
 use crate::response::{sweep, Direction, SweepPoint, SweepSpec, WindowRule};
 use crate::simulate::simulate;
@@ -151,6 +155,53 @@ fn describe(grid: &Grid, index: usize) -> String {
 /// # Errors
 /// [`LibraryError::Point`] when the simulation or the features fail.
 pub fn build_point(grid: &Grid, plan: &Plan, index: usize) -> Result<EntryLine, LibraryError> {
+    let record = point_record(grid, index).map_err(|e| point_failure(grid, index, e))?;
+    point_entry(grid, plan, index, record)
+}
+
+/// Why a point's simulation failed: its message, or an internal error.
+#[derive(Debug, Clone)]
+enum PointFailure {
+    Simulation(String),
+    Internal(String),
+}
+
+fn point_failure(grid: &Grid, index: usize, e: PointFailure) -> LibraryError {
+    match e {
+        PointFailure::Simulation(message) => LibraryError::Point {
+            index,
+            what: describe(grid, index),
+            message,
+        },
+        PointFailure::Internal(message) => LibraryError::Internal { message },
+    }
+}
+
+/// The noise-free record of point `index`.
+fn point_record(grid: &Grid, index: usize) -> Result<Record, PointFailure> {
+    let at = grid.locate(index);
+    let (node, speed) = grid.cell(at.cell);
+    let excitation_hz = grid.excitations_hz[at.excitation];
+    let force_n = grid.forces_n[at.force];
+    let problem = grid.problem(node, speed, excitation_hz, force_n);
+    let quantity = grid.spec.simulation.quantity;
+    let traj = simulate(&problem, &grid.simulation_spec())
+        .map_err(|e| PointFailure::Simulation(e.to_string()))?;
+    traj.record(&problem, quantity).ok_or_else(|| {
+        PointFailure::Internal(format!(
+            "point {index}: the simulation did not produce {quantity:?}"
+        ))
+    })
+}
+
+/// The entry of point `index` from its noise-free `record` (noise added here, seeded by
+/// the point).
+fn point_entry(
+    grid: &Grid,
+    plan: &Plan,
+    index: usize,
+    mut record: Record,
+) -> Result<EntryLine, LibraryError> {
     let fail = |message: String| LibraryError::Point {
         index,
         what: describe(grid, index),
@@ -160,14 +211,7 @@ pub fn build_point(grid: &Grid, plan: &Plan, index: usize) -> Result<EntryLine, 
     let (node, speed) = grid.cell(at.cell);
     let excitation_hz = grid.excitations_hz[at.excitation];
     let force_n = grid.forces_n[at.force];
-    let problem = grid.problem(node, speed, excitation_hz, force_n);
     let quantity = grid.spec.simulation.quantity;
-    let traj = simulate(&problem, &grid.simulation_spec()).map_err(|e| fail(e.to_string()))?;
-    let mut record = traj
-        .record(&problem, quantity)
-        .ok_or_else(|| LibraryError::Internal {
-            message: format!("point {index}: the simulation did not produce {quantity:?}"),
-        })?;
     let noise_seed = grid.spec.noise.as_ref().map(|n| {
         let seed = point_seed(n.seed, index);
         crate::noise::add_noise(&mut record.samples, n.snr_db, seed);
@@ -287,10 +331,19 @@ pub fn cell_resonances(
     cell: usize,
     healthy: Option<&[SweepPoint]>,
 ) -> Result<Vec<ResonanceSummary>, LibraryError> {
+    resonances_of(grid, cell, healthy).map_err(|m| sweep_failure(grid, cell, m))
+}
+
+/// [`cell_resonances`] with the failure's message only.
+fn resonances_of(
+    grid: &Grid,
+    cell: usize,
+    healthy: Option<&[SweepPoint]>,
+) -> Result<Vec<ResonanceSummary>, String> {
     let Some(spec) = sweep_spec(grid) else {
         return Ok(Vec::new());
     };
-    let fail = |m: String| sweep_failure(grid, cell, m);
+    let fail = |m: String| m;
     let (node, speed) = grid.cell(cell);
     let healthy = healthy.ok_or_else(|| fail("no healthy reference curve".into()))?;
     let problem = grid.problem(node, speed, spec.from_hz, sweep_force(grid));
@@ -345,16 +398,100 @@ pub fn build_cell(
     healthy: &[Option<Vec<SweepPoint>>],
     cell: usize,
 ) -> Result<CellRecord, LibraryError> {
+    build_cell_shared(grid, plan, healthy, &Shared::default(), cell)
+}
+
+/// What cells of one build with the same dynamics share: a cell whose system
+/// ([`FeedSystem`], built from its problem) equals an earlier cell's of the build
+/// (same speed, and defect profiles resolved to the same drop, edges and span: a defect
+/// deeper than its ball can fall, `Profile::drop_m` = the geometric limit, is the same
+/// defect at every depth) has the same up-sweep and the same noise-free trajectories,
+/// bit for bit, so each is computed once, by whichever cell of the group gets to it
+/// first (the values are the same whoever computes them). Noise is added per point as
+/// before.
+#[derive(Debug, Default)]
+struct Shared {
+    /// Cell → the first cell of the build with the same dynamics (only cells of groups
+    /// of two or more).
+    group: HashMap<usize, usize>,
+    /// First cell of a group → its resonances (or the sweep's failure).
+    sweeps: HashMap<usize, OnceLock<Result<Vec<ResonanceSummary>, String>>>,
+    /// (first cell of a group, point within the cell) → its noise-free record.
+    records: HashMap<(usize, usize), OnceLock<Result<Record, PointFailure>>>,
+}
+
+impl Shared {
+    /// The groups of `cells` (a cell whose system cannot be built stays alone and fails
+    /// on its own).
+    fn new(grid: &Grid, cells: &[usize]) -> Self {
+        let ns = grid.speeds_rad_s.len();
+        let per = grid.points_per_cell();
+        let (exc, force) = (grid.excitations_hz[0], grid.forces_n[0]);
+        let mut firsts: Vec<(usize, FeedSystem)> = Vec::new();
+        let mut shared = Shared::default();
+        for &c in cells {
+            let (node, speed) = grid.cell(c);
+            if node.shape == DefectShape::None {
+                continue;
+            }
+            let Ok(sys) = FeedSystem::new(&grid.problem(node, speed, exc, force)) else {
+                continue;
+            };
+            match firsts.iter().find(|(k, s)| k % ns == c % ns && *s == sys) {
+                Some(&(k, _)) => {
+                    shared.group.insert(c, k);
+                    shared.group.insert(k, k);
+                }
+                None => firsts.push((c, sys)),
+            }
+        }
+        for &k in shared.group.values() {
+            shared.sweeps.entry(k).or_default();
+            for j in 0..per {
+                shared.records.entry((k, j)).or_default();
+            }
+        }
+        shared
+    }
+}
+
+/// [`build_cell`] with the work shared within a build ([`Shared`]).
+fn build_cell_shared(
+    grid: &Grid,
+    plan: &Plan,
+    healthy: &[Option<Vec<SweepPoint>>],
+    shared: &Shared,
+    cell: usize,
+) -> Result<CellRecord, LibraryError> {
     let per = grid.points_per_cell();
     let reference = healthy
         .get(cell % grid.speeds_rad_s.len())
         .and_then(|h| h.as_deref());
+    let first = shared.group.get(&cell).copied();
     let (resonances, points) = rayon::join(
-        || cell_resonances(grid, cell, reference),
+        || match first.and_then(|k| Some((k, shared.sweeps.get(&k)?))) {
+            Some((k, slot)) => slot
+                .get_or_init(|| resonances_of(grid, k, reference))
+                .clone()
+                .map_err(|m| sweep_failure(grid, cell, m)),
+            None => cell_resonances(grid, cell, reference),
+        },
         || {
             (cell * per..(cell + 1) * per)
                 .into_par_iter()
-                .map(|i| build_point(grid, plan, i))
+                .map(|i| {
+                    let j = i - cell * per;
+                    match first.and_then(|k| Some((k, shared.records.get(&(k, j))?))) {
+                        Some((k, slot)) => {
+                            let record = slot
+                                .get_or_init(|| point_record(grid, k * per + j))
+                                .clone()
+                                .map_err(|e| point_failure(grid, i, e))?;
+                            point_entry(grid, plan, i, record)
+                        }
+                        None => build_point(grid, plan, i),
+                    }
+                })
                 .collect::<Result<Vec<_>, _>>()
         },
     );
@@ -380,9 +517,10 @@ pub fn build_cells(grid: &Grid, cells: &[usize]) -> Result<Vec<CellRecord>, Libr
         ));
     }
     let healthy = healthy_curves(grid, cells)?;
+    let shared = Shared::new(grid, cells);
     cells
         .par_iter()
-        .map(|&c| build_cell(grid, &plan, &healthy, c))
+        .map(|&c| build_cell_shared(grid, &plan, &healthy, &shared, c))
         .collect()
 }
 
@@ -465,9 +603,10 @@ pub fn build_library(
         } else {
             healthy_curves(grid, &todo)?
         };
+        let shared = Shared::new(grid, &todo);
         todo.par_iter()
             .map(|&c| {
-                let rec = build_cell(grid, &plan, &healthy, c)?;
+                let rec = build_cell_shared(grid, &plan, &healthy, &shared, c)?;
                 journal
                     .lock()
                     .map_err(|_| LibraryError::Internal {
@@ -516,4 +655,40 @@ pub fn build_library(
         entries: lines.len(),
         elapsed_s: started.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Defects deeper than the ball can fall into them are one group per shape, length
+    /// and speed; shallower ones stay alone.
+    #[test]
+    fn cells_deeper_than_the_ball_falls_are_grouped() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../signatures/liu2023");
+        let grid = Grid::load(&dir.join("grid.toml")).unwrap();
+        let ns = grid.speeds_rad_s.len();
+        // Defect index 1 + shape·100 + depth·10 + length; speed 1.
+        let cell = |d: usize| d * ns + 1;
+        let cells: Vec<usize> = [1, 11, 61, 71, 81, 91, 185, 195, 175, 0]
+            .iter()
+            .map(|&d| cell(d))
+            .collect();
+        let shared = Shared::new(&grid, &cells);
+        // Rectangles 1 mm long from 0.032 mm deep (the limit is 0.0285 mm): one group.
+        for d in [61, 71, 81, 91] {
+            assert_eq!(shared.group.get(&cell(d)), Some(&cell(61)), "defect {d}");
+        }
+        // Half-sines 5 mm long, 0.316 and 1 mm (the limit 0.264 mm); not 0.1 mm.
+        assert_eq!(shared.group.get(&cell(195)), Some(&cell(185)));
+        assert_eq!(shared.group.get(&cell(185)), Some(&cell(185)));
+        for d in [1, 11, 175, 0] {
+            assert!(shared.group.get(&cell(d)).is_none(), "defect {d}");
+        }
+        assert_eq!(shared.sweeps.len(), 2);
+        assert_eq!(shared.records.len(), 2 * grid.points_per_cell());
+        // Another speed is another group.
+        let other = Shared::new(&grid, &[61 * ns, 71 * ns + 1]);
+        assert!(other.group.is_empty());
+    }
 }
