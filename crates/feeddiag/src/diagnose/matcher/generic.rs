@@ -183,16 +183,16 @@ impl GenericModel {
         me.replicate_d2_defect = mean(&loud).unwrap_or(me.replicate_d2);
         let mut nn = Vec::new();
         for g in by_op.values() {
-            for &i in g {
-                let d = g
-                    .iter()
-                    .filter(|&&j| j != i)
-                    .map(|&j| me.d2(&me.z[i], &me.z[j]))
-                    .fold(f64::INFINITY, f64::min);
-                if d.is_finite() {
-                    nn.push(d.sqrt());
+            // Each pair once (D² is symmetric, bit for bit), for both entries' nearest.
+            let mut least = vec![f64::INFINITY; g.len()];
+            for (x, &i) in g.iter().enumerate() {
+                for (y, &j) in g.iter().enumerate().skip(x + 1) {
+                    let d = me.d2(&me.z[i], &me.z[j]);
+                    least[x] = least[x].min(d);
+                    least[y] = least[y].min(d);
                 }
             }
+            nn.extend(least.into_iter().filter(|d| d.is_finite()).map(f64::sqrt));
         }
         me.reference_distance = percentile(nn, 0.95);
         me.interpolation_d2 = [me.leave_out_d2(grid, 0), me.leave_out_d2(grid, 1)];
