@@ -683,7 +683,7 @@ mod tests {
         assert_eq!(shared.group.get(&cell(195)), Some(&cell(185)));
         assert_eq!(shared.group.get(&cell(185)), Some(&cell(185)));
         for d in [1, 11, 175, 0] {
-            assert!(shared.group.get(&cell(d)).is_none(), "defect {d}");
+            assert!(!shared.group.contains_key(&cell(d)), "defect {d}");
         }
         assert_eq!(shared.sweeps.len(), 2);
         assert_eq!(shared.records.len(), 2 * grid.points_per_cell());
