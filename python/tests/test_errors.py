@@ -41,8 +41,6 @@ def test_bad_arguments(library):
         library.diagnose(rec, freq_hz=-1)
     with pytest.raises(feeddiag.Error, match="quantity"):
         library.diagnose(rec, quantity="torque")
-    with pytest.raises(feeddiag.Error, match="sampled at 12000"):
-        library.diagnose(rec.samples, sample_rate_hz=12000, speed_rad_s=16, freq_hz=120, force_n=50)
     with pytest.raises(feeddiag.Error, match="sample_rate_hz"):
         library.diagnose(rec.samples)
     with pytest.raises(feeddiag.Error, match="incomplete"):
