@@ -440,6 +440,16 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
     let Some((e, basis)) = documents::library_verdict(&summary) else {
         return Err(super::Internal("a finished stream without a window".into()).into());
     };
+    // What the order lines warn of (a fundamental beyond the search, an order on a
+    // foreign line), once each.
+    if let Some(l) = &e.lines {
+        for w in &l.warnings {
+            let w = format!("'{}': {w}", path.display());
+            if !warnings.contains(&w) {
+                warnings.push(w);
+            }
+        }
+    }
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     if args.json {

@@ -8,6 +8,7 @@ use anyhow::{bail, Context, Result};
 use super::common::print_json;
 use feeddiag::diagnose::eval::{EvalError, EvalReport, EvalSpec, Evaluation, OperatingDraw};
 use feeddiag::library::SignatureLibrary;
+use feeddiag::noise::NoiseColour;
 
 /// Score the library matcher on random simulated cases.
 #[derive(Debug, clap::Args)]
@@ -50,6 +51,49 @@ pub struct Args {
     /// Print the whole report, every case included, as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Error of the speed reported to the matcher, %: PCT draws it uniform in ±PCT, LO:HI
+    /// its magnitude uniform in [LO, HI] with a random sign.
+    #[arg(long = "speed-error", value_name = "PCT|LO:HI")]
+    pub speed_error: Option<String>,
+    /// Colour of the measurement noise (its total variance at --snr).
+    #[arg(long, default_value = "white", value_parser = ["white", "pink", "brown"])]
+    pub noise: String,
+    /// Foreign sinusoids per record (5-500 Hz, 1-30 % of the record's RMS).
+    #[arg(long, default_value_t = 0)]
+    pub tones: usize,
+    /// Force F0 uniform in [LO, HI] N (0 allowed) instead of the library's nodes.
+    #[arg(long = "force-range", value_name = "LO:HI")]
+    pub force_range: Option<String>,
+    /// Nut position X0 uniform in [LO, HI] m instead of the machine's.
+    #[arg(long = "nut-position", value_name = "LO:HI")]
+    pub nut_position: Option<String>,
+    /// Give the matcher neither --freq nor --force: it looks for the excitation.
+    #[arg(long = "unknown-excitation")]
+    pub unknown_excitation: bool,
+    /// Measure the order lines as before issue 12 (kinematic BPFO, no foreign lines,
+    /// global noise floor), for comparison.
+    #[arg(long = "plain-lines")]
+    pub plain_lines: bool,
+}
+
+/// `LO:HI` (or, with `single`, a lone `HI` meaning `0:HI`) of flag `flag`.
+fn parse_range(flag: &str, v: &str, single: bool) -> Result<[f64; 2]> {
+    let num = |t: &str| -> Result<f64> {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| anyhow::anyhow!("{flag} {v}: '{t}' is not a finite number"))
+    };
+    let r = match v.split_once(':') {
+        Some((a, b)) => [num(a)?, num(b)?],
+        None if single => [0.0, num(v)?],
+        None => bail!("{flag} {v}: expected LO:HI"),
+    };
+    if r[0] > r[1] {
+        bail!("{flag} {v}: expected LO <= HI");
+    }
+    Ok(r)
 }
 
 /// Most cases of either kind.
@@ -101,6 +145,20 @@ pub fn run(a: &Args) -> Result<()> {
             per_case * workers as f64,
         )
         .map_err(anyhow::Error::from)?;
+    let speed_error_pct = match &a.speed_error {
+        Some(v) => parse_range("--speed-error", v, true)?,
+        None => [0.0, 0.0],
+    };
+    let force_range_n = a
+        .force_range
+        .as_deref()
+        .map(|v| parse_range("--force-range", v, false))
+        .transpose()?;
+    let nut_position_m = a
+        .nut_position
+        .as_deref()
+        .map(|v| parse_range("--nut-position", v, false))
+        .transpose()?;
     let spec = EvalSpec {
         cases: a.cases,
         healthy,
@@ -113,6 +171,13 @@ pub fn run(a: &Args) -> Result<()> {
         },
         windows: a.windows,
         min_drop_mm: a.min_drop_mm,
+        speed_error_pct,
+        noise: NoiseColour::from_name(&a.noise).unwrap_or_default(),
+        tones: a.tones,
+        force_range_n,
+        nut_position_m,
+        plain_lines: a.plain_lines,
+        unknown_excitation: a.unknown_excitation,
     };
     let eval = Evaluation::new(&library, spec).map_err(|e| match e {
         // A setting's own message names it (--windows, --cases, --snr).
@@ -149,6 +214,34 @@ fn print_summary(r: &EvalReport) -> Result<()> {
         },
         s.seed
     )?;
+    let mut nuisances = Vec::new();
+    if s.speed_error_pct[1] > 0.0 {
+        nuisances.push(format!(
+            "speed error {}-{} %",
+            s.speed_error_pct[0], s.speed_error_pct[1]
+        ));
+    }
+    if s.noise != NoiseColour::White {
+        nuisances.push(format!("{} noise", s.noise.name()));
+    }
+    if s.tones > 0 {
+        nuisances.push(format!("{} foreign tones", s.tones));
+    }
+    if let Some([lo, hi]) = s.force_range_n {
+        nuisances.push(format!("force {lo}-{hi} N"));
+    }
+    if let Some([lo, hi]) = s.nut_position_m {
+        nuisances.push(format!("nut position {lo}-{hi} m"));
+    }
+    if s.unknown_excitation {
+        nuisances.push("excitation not given".into());
+    }
+    if s.plain_lines {
+        nuisances.push("plain order lines (before issue 12)".into());
+    }
+    if !nuisances.is_empty() {
+        outln!("nuisances: {}", nuisances.join(", "))?;
+    }
     outln!(
         "detection rate      {:.3} (drop >= {} mm, {} cases); all defects {:.3}",
         r.detection_rate,
@@ -185,5 +278,9 @@ fn print_summary(r: &EvalReport) -> Result<()> {
         r.shapes
     )?;
     outln!("no good match       {:.3}", r.no_match_rate)?;
+    outln!(
+        "warned              {:.3}; confident wrong answers {} (matched, unwarned, length interval missing the truth or a healthy case called defective)",
+        r.warned_rate, r.confident_wrong
+    )?;
     Ok(())
 }

@@ -74,7 +74,12 @@ pub(crate) fn library_diagnoser(
     let request = session::LibraryRequest {
         shaft_speed_hz: req.speed.shaft_hz()?,
         excitation_hz: positive("--freq", req.freq)?,
-        force_n: positive("--force", req.force)?,
+        force_n: match req.force {
+            Some(x) if !(x.is_finite() && x >= 0.0) => {
+                bail!("--force {x} (expected a finite value >= 0 N)")
+            }
+            o => o,
+        },
         quantity: req.quantity,
         // `--window` has a default (1 s): only another value is a request.
         window_s: ((req.window.window_s - 1.0).abs() > 1e-12).then_some(req.window.window_s),

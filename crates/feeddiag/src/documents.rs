@@ -259,6 +259,17 @@ pub fn library_diagnosis(
         "best_distance": e.best_distance,
         "nearest": e.nearest,
         "statistic": e.statistic,
+        // What the order lines were measured at (issue 12): the defect's fundamental
+        // found in the record, its slip from the kinematic BPFO, the speed it implies,
+        // the excitation (given or found; null: none) and the lines not the defect's.
+        "bpfo_hz": e.lines.as_ref().map(|l| l.bpfo_hz),
+        "slip_percent": e.lines.as_ref().map(|l| l.slip_percent),
+        "implied_speed_rad_s": e.lines.as_ref().map(|l| l.implied_speed_rad_s),
+        "excitation": e.lines.as_ref().map(|l| json!({
+            "frequency_hz": l.excitation_hz,
+            "found": l.excitation_found,
+        })),
+        "lines": e.lines,
         "estimate_basis": basis,
         // The verdict of the estimate above (`healthy`, a shape or `no_match`; or
         // `no_signal` when most windows hold none); the windows' vote is in `summary`.

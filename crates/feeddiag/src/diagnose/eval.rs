@@ -14,6 +14,22 @@
 //! - the record: the library's settle time, then `windows` library windows, with white
 //!   Gaussian noise at `snr_db` (of the record's variance, [`crate::noise::add_noise`]).
 //!
+//! # Nuisances (a record as a machine gives it)
+//! Drawn from a stream of their own (`point_seed(seed + γ, i)`), after everything above,
+//! so that with none of them set every case is exactly what it was without them:
+//! - `speed_error_pct = [lo, hi]`: the speed *reported* to the matcher is the simulated
+//!   one times `1 ± e/100`, `e` uniform in `[lo, hi]` with a random sign (`[0, p]`:
+//!   uniform in ±p %). The simulated speed is drawn from the grid's range shrunk by
+//!   `hi` % at each end, so that the reported one stays inside it;
+//! - `noise`: white, pink or brown measurement noise, its total variance at `snr_db`
+//!   ([`crate::noise::add_coloured_noise`]);
+//! - `tones`: that many foreign sinusoids, frequency uniform in 5–500 Hz, amplitude
+//!   RMS log-uniform from 1 % to 30 % of the clean record's, random phase (not counted
+//!   as noise in the SNR);
+//! - `force_range_n = [lo, hi]`: the force uniform in it (0 allowed) instead of a node;
+//! - `nut_position_m = [lo, hi]`: the nut's position X0 at t = 0 (Eq 26) uniform in it
+//!   instead of the machine's.
+//!
 //! # Scores
 //! - `detection_rate`: defect cases whose drop H(B, L) (Eq 8) is at least
 //!   [`EvalSpec::min_drop_mm`] called defective; `detection_rate_all` over every defect;
@@ -27,11 +43,13 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::matcher::{Estimate, MatchError, Matcher, OperatingPoint, SATURATION_DEPTH_MM};
+use super::matcher::{
+    Estimate, MatchError, Matcher, MatcherConfig, OperatingPoint, SATURATION_DEPTH_MM,
+};
 use crate::defect::Profile;
 use crate::library::spec::point_seed;
 use crate::library::{DefectNode, DefectShape, Grid, LibraryError, SignatureLibrary};
-use crate::noise::Gaussian;
+use crate::noise::{Gaussian, NoiseColour};
 use crate::simulate::simulate;
 
 /// Where the cases run.
@@ -61,6 +79,23 @@ pub struct EvalSpec {
     pub windows: usize,
     /// Defects at least this deep in drop H(B, L), mm, count towards `detection_rate`.
     pub min_drop_mm: f64,
+    /// Error of the reported speed, %: its magnitude uniform in `[lo, hi]`, random sign
+    /// (module documentation, "Nuisances").
+    pub speed_error_pct: [f64; 2],
+    /// Colour of the measurement noise.
+    pub noise: NoiseColour,
+    /// Foreign sinusoids added to each record.
+    pub tones: usize,
+    /// Force range, N (`None`: a random node of the grid's force axis).
+    pub force_range_n: Option<[f64; 2]>,
+    /// Nut position X0 range, m (`None`: the machine's).
+    pub nut_position_m: Option<[f64; 2]>,
+    /// Measure the order lines as before issue 12 (at the kinematic BPFO, no foreign
+    /// lines, the global noise floor): the comparison the README's tables make.
+    pub plain_lines: bool,
+    /// Give the matcher neither the excitation frequency nor the force (it looks for
+    /// the excitation in the record).
+    pub unknown_excitation: bool,
 }
 
 impl Default for EvalSpec {
@@ -73,6 +108,13 @@ impl Default for EvalSpec {
             operating: OperatingDraw::Random,
             windows: 1,
             min_drop_mm: 0.005,
+            speed_error_pct: [0.0, 0.0],
+            noise: NoiseColour::White,
+            tones: 0,
+            force_range_n: None,
+            nut_position_m: None,
+            plain_lines: false,
+            unknown_excitation: false,
         }
     }
 }
@@ -100,6 +142,13 @@ pub struct Case {
     pub force_n: f64,
     /// Seed of the measurement noise.
     pub noise_seed: u64,
+    /// The speed reported to the matcher, rad/s (the simulated one unless
+    /// `speed_error_pct` is set).
+    pub reported_speed_rad_s: f64,
+    /// Nut position X0 at t = 0, m.
+    pub nut_position_m: f64,
+    /// Foreign tones: frequency (Hz), RMS over the clean record's, phase (rad).
+    pub tones: Vec<[f64; 3]>,
 }
 
 /// A case and its diagnosis.
@@ -121,7 +170,20 @@ pub struct CaseResult {
     pub no_match: bool,
     /// Match quality.
     pub match_quality: f64,
+    /// The defect's fundamental the orders were measured at, Hz (`NaN` if not reported).
+    pub bpfo_hz: f64,
+    /// Its departure from the kinematic BPFO of the reported speed, %.
+    pub slip_percent: f64,
+    /// The excitation used (given or found), Hz (`NaN`: none).
+    pub excitation_hz: f64,
+    /// Orders not used (a line that is not the defect's on them).
+    pub masked_orders: Vec<u32>,
+    /// The estimate's warnings.
+    pub warnings: Vec<String>,
 }
+
+/// Offset of the nuisances' seed stream from the master seed (the golden ratio's bits).
+const NUISANCE_STREAM: u64 = 0x9E37_79B9_7F4A_7C15;
 
 /// Median and 90th percentile of a set of errors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -194,6 +256,12 @@ pub struct EvalReport {
     pub shapes: Vec<&'static str>,
     /// Cases with no good match, 0–1.
     pub no_match_rate: f64,
+    /// Cases with at least one warning, 0–1.
+    pub warned_rate: f64,
+    /// Confident wrong answers: detected defects matched (not `no_match`), without a
+    /// warning, whose length interval misses the truth; and healthy cases called
+    /// defective the same way.
+    pub confident_wrong: usize,
     /// Every case.
     pub cases: Vec<CaseResult>,
 }
@@ -260,6 +328,34 @@ impl Evaluation {
                 "cases 0 and --healthy 0: no cases; expected at least one of either".into(),
             ));
         }
+        let ordered = |r: [f64; 2]| r[0].is_finite() && r[1].is_finite() && r[0] <= r[1];
+        if !(ordered(spec.speed_error_pct)
+            && spec.speed_error_pct[0] >= 0.0
+            && spec.speed_error_pct[1] < 50.0)
+        {
+            return Err(EvalError::Spec(format!(
+                "speed-error {}:{}: expected 0 <= low <= high < 50 %",
+                spec.speed_error_pct[0], spec.speed_error_pct[1]
+            )));
+        }
+        if let Some(r) = spec.force_range_n.filter(|&r| !(ordered(r) && r[0] >= 0.0)) {
+            return Err(EvalError::Spec(format!(
+                "force-range {}:{}: expected 0 <= low <= high N",
+                r[0], r[1]
+            )));
+        }
+        if let Some(r) = spec.nut_position_m.filter(|&r| !(ordered(r) && r[0] > 0.0)) {
+            return Err(EvalError::Spec(format!(
+                "nut-position {}:{}: expected 0 < low <= high m",
+                r[0], r[1]
+            )));
+        }
+        if spec.tones > 1000 {
+            return Err(EvalError::Spec(format!(
+                "tones {}: expected at most 1000",
+                spec.tones
+            )));
+        }
         if !spec.snr_db.is_finite() {
             return Err(EvalError::Spec(format!(
                 "snr {}: expected a finite ratio in dB",
@@ -273,8 +369,12 @@ impl Evaluation {
                 "library: the library holds no defect to evaluate".into(),
             ));
         }
-        let matcher =
-            Matcher::new(library).map_err(|source| EvalError::Match { index: 0, source })?;
+        let mut config = MatcherConfig::default();
+        if spec.plain_lines {
+            config.measure = Default::default();
+        }
+        let matcher = Matcher::with_config(library, config)
+            .map_err(|source| EvalError::Match { index: 0, source })?;
         Ok(Evaluation {
             grid,
             matcher,
@@ -303,9 +403,16 @@ impl Evaluation {
         let length_mm = l0 + (l1 - l0) * r.uniform();
         let depth_mm = (d0.ln() + (d1.ln() - d0.ln()) * r.uniform()).exp();
         let width_mm = pick(&mut r, &widths);
+        let p = self.spec.speed_error_pct[1] / 100.0;
         let (speed_rad_s, excitation_hz) = match self.spec.operating {
             OperatingDraw::Random => {
                 let (s0, s1) = range(&g.speeds_rad_s);
+                // Room for the reported speed's error inside the grid.
+                let (s0, s1) = if s1 * (1.0 - p) > s0 * (1.0 + p) {
+                    (s0 * (1.0 + p), s1 * (1.0 - p))
+                } else {
+                    (s0, s1)
+                };
                 let (e0, e1) = range(&g.excitations_hz);
                 (s0 + (s1 - s0) * r.uniform(), e0 + (e1 - e0) * r.uniform())
             }
@@ -315,6 +422,35 @@ impl Evaluation {
             ),
         };
         let force_n = pick(&mut r, &g.forces_n);
+        // The nuisances, from their own stream (module documentation).
+        let mut q = Gaussian::new(point_seed(
+            self.spec.seed.wrapping_add(NUISANCE_STREAM),
+            index,
+        ));
+        let [e0, e1] = self.spec.speed_error_pct;
+        let e = (e0 + (e1 - e0) * q.uniform()) / 100.0;
+        let sign = if q.uniform() < 0.5 { -1.0 } else { 1.0 };
+        let reported_speed_rad_s = if e1 > 0.0 {
+            speed_rad_s * (1.0 + sign * e)
+        } else {
+            speed_rad_s
+        };
+        let force_n = match self.spec.force_range_n {
+            Some([a, b]) => a + (b - a) * q.uniform(),
+            None => force_n,
+        };
+        let nut_position_m = match self.spec.nut_position_m {
+            Some([a, b]) => a + (b - a) * q.uniform(),
+            None => g.machine.screw.nut_start_m,
+        };
+        let tones = (0..self.spec.tones)
+            .map(|_| {
+                let f = 5.0 + 495.0 * q.uniform();
+                let level = (0.01f64.ln() + (0.3f64.ln() - 0.01f64.ln()) * q.uniform()).exp();
+                let phase = 2.0 * std::f64::consts::PI * q.uniform();
+                [f, level, phase]
+            })
+            .collect();
         let node = if healthy {
             DefectNode {
                 shape: DefectShape::None,
@@ -353,6 +489,9 @@ impl Evaluation {
             excitation_hz,
             force_n,
             noise_seed: point_seed(self.spec.seed, 2 * index + 1),
+            reported_speed_rad_s,
+            nut_position_m,
+            tones,
         }
     }
 
@@ -372,9 +511,10 @@ impl Evaluation {
     pub fn run_case(&self, matcher: &mut Matcher, index: usize) -> Result<CaseResult, EvalError> {
         let case = self.case(index);
         let node = Self::node(&case);
-        let problem = self
-            .grid
-            .problem(&node, case.speed_rad_s, case.excitation_hz, case.force_n);
+        let mut problem =
+            self.grid
+                .problem(&node, case.speed_rad_s, case.excitation_hz, case.force_n);
+        problem.machine.screw.nut_start_m = case.nut_position_m;
         let mut sim = self.grid.simulation_spec();
         let window = sim.duration_s;
         sim.duration_s = window * self.spec.windows as f64;
@@ -384,11 +524,40 @@ impl Evaluation {
         let mut record = traj
             .record(&problem, quantity)
             .ok_or_else(|| fail(format!("no {quantity:?} in the simulation")))?;
-        crate::noise::add_noise(&mut record.samples, self.spec.snr_db, case.noise_seed);
+        let clean_rms = {
+            let n = record.samples.len().max(1) as f64;
+            let m = record.samples.iter().sum::<f64>() / n;
+            (record
+                .samples
+                .iter()
+                .map(|x| (x - m) * (x - m))
+                .sum::<f64>()
+                / n)
+                .sqrt()
+        };
+        crate::noise::add_coloured_noise(
+            &mut record.samples,
+            self.spec.snr_db,
+            case.noise_seed,
+            self.spec.noise,
+        );
+        let fs = record.meta.sample_rate_hz;
+        for &[f, level, phase] in &case.tones {
+            let w = 2.0 * std::f64::consts::PI * f / fs;
+            let a = level * clean_rms * std::f64::consts::SQRT_2;
+            for (i, x) in record.samples.iter_mut().enumerate() {
+                *x += a * (w * i as f64 + phase).sin();
+            }
+        }
+        let (excitation_hz, force_n) = if self.spec.unknown_excitation {
+            (f64::NAN, f64::NAN)
+        } else {
+            (case.excitation_hz, case.force_n)
+        };
         let op = OperatingPoint {
-            speed_rad_s: case.speed_rad_s,
-            excitation_hz: case.excitation_hz,
-            force_n: case.force_n,
+            speed_rad_s: case.reported_speed_rad_s,
+            excitation_hz,
+            force_n,
             quantity,
         };
         let n = self.grid.window_samples();
@@ -416,6 +585,23 @@ impl Evaluation {
             saturated: est.depth_mm.saturated,
             no_match: est.no_match,
             match_quality: est.match_quality,
+            bpfo_hz: est.lines.as_ref().map_or(f64::NAN, |l| l.bpfo_hz),
+            slip_percent: est.lines.as_ref().map_or(f64::NAN, |l| l.slip_percent),
+            excitation_hz: est
+                .lines
+                .as_ref()
+                .and_then(|l| l.excitation_hz)
+                .unwrap_or(f64::NAN),
+            masked_orders: est
+                .lines
+                .as_ref()
+                .map(|l| l.masked_orders.clone())
+                .unwrap_or_default(),
+            warnings: est
+                .lines
+                .as_ref()
+                .map(|l| l.warnings.clone())
+                .unwrap_or_default(),
         })
     }
 
@@ -516,6 +702,16 @@ impl Evaluation {
             shape_confusion: confusion,
             shapes,
             no_match_rate: share(&cases.iter().collect::<Vec<_>>(), &|c| c.no_match),
+            warned_rate: share(&cases.iter().collect::<Vec<_>>(), &|c| {
+                !c.warnings.is_empty()
+            }),
+            confident_wrong: cases
+                .iter()
+                .filter(|c| c.defect && !c.no_match && c.warnings.is_empty())
+                .filter(|c| {
+                    c.case.shape == DefectShape::None || !inside(c.case.length_mm, c.length_mm)
+                })
+                .count(),
             cases,
             spec,
         }

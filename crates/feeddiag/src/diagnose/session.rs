@@ -154,7 +154,11 @@ fn positive(field: RequestField, v: Option<f64>) -> Result<Option<f64>, SessionE
 /// (a file name, `stdin`, a topic).
 ///
 /// The operating point: the request's speed, excitation and force, or else the source's
-/// metadata (shaft speed, excitation); the quantity: the request's, else the source's
+/// metadata (shaft speed, excitation). The speed is needed; the excitation is not: an
+/// excitation frequency neither given nor in the metadata is looked for in each window
+/// (the strongest line in the library's excitation band, or none: F0 = 0), and an
+/// unknown force is left unknown (NaN) — the order lines do not depend on it
+/// ([`super::matcher::lines`]). A force of 0 is valid. The quantity: the request's, else the source's
 /// units, else the library's (with a warning). A request value that contradicts the
 /// metadata is used, with a warning: the order lines sit at multiples of BPFO, so a speed
 /// a few tenths of a per cent off moves the higher orders off their lines.
@@ -177,7 +181,15 @@ pub fn library_session(
     })?;
     let given_speed = positive(RequestField::Speed, request.shaft_speed_hz)?;
     let given_freq = positive(RequestField::Excitation, request.excitation_hz)?;
-    let given_force = positive(RequestField::Force, request.force_n)?;
+    let given_force = match request.force_n {
+        Some(x) if !(x.is_finite() && x >= 0.0) => {
+            return Err(SessionError::NotPositive {
+                field: RequestField::Force,
+                value: x,
+            })
+        }
+        o => o,
+    };
     let speed_hz = given_speed.or(meta.shaft_speed_hz);
     let freq = given_freq.or(meta.excitation.as_ref().map(|e| e.frequency_hz));
     let force = given_force.or(meta.excitation.as_ref().map(|e| e.force_n));
@@ -214,17 +226,18 @@ pub fn library_session(
             (header.quantity, Origin::Given)
         }
     };
-    let (Some(speed_hz), Some(freq), Some(force)) = (speed_hz, freq, force) else {
-        let missing = [
-            (speed_hz.is_none(), RequestField::Speed),
-            (freq.is_none(), RequestField::Excitation),
-            (force.is_none(), RequestField::Force),
-        ]
-        .into_iter()
-        .filter_map(|(m, f)| m.then_some(f))
-        .collect();
-        return Err(SessionError::Incomplete { missing });
+    let Some(speed_hz) = speed_hz else {
+        return Err(SessionError::Incomplete {
+            missing: vec![RequestField::Speed],
+        });
     };
+    let freq = freq.unwrap_or(f64::NAN);
+    let force = force.unwrap_or(f64::NAN);
+    if freq.is_nan() {
+        warnings.push(format!(
+            "'{source}': no excitation frequency given: looked for in each window (the strongest line in the library's excitation band, or none: F0 = 0)"
+        ));
+    }
     if (meta.sample_rate_hz - header.sample_rate_hz).abs() > 1e-9 * header.sample_rate_hz {
         return Err(SessionError::SampleRate {
             got: meta.sample_rate_hz,

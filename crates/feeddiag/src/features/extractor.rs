@@ -24,7 +24,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::bands::{line_metric, LineMetric};
-use super::orders::{OrderLine, OrderPlan};
+use super::orders::{MeasureOptions, Measurement, OrderLine, OrderPlan};
 use super::series::{FaultSeries, HarmonicMetric, SeriesMetrics};
 use super::time::TimeFeatures;
 use super::vector::{FeatureSchema, FeatureVector};
@@ -84,6 +84,34 @@ pub struct FeatureConfig {
     /// Orders of BPFO measured in the raw spectrum ([`super::orders`]), 0 to 20; needs a
     /// bearing. Default 0 (none).
     pub orders: u32,
+    /// How the order lines are measured: at the kinematic BPFO (default, as a library's
+    /// entries are), or with the fundamental searched, the excitation found, foreign
+    /// lines masked and a local noise floor ([`super::orders::OrderPlan::measure`]).
+    /// Not written when off, so a library's header is what it was.
+    #[serde(skip_serializing_if = "OrderMeasureConfig::is_off")]
+    pub order_measure: OrderMeasureConfig,
+}
+
+/// How the order lines of a record are measured ([`FeatureConfig::order_measure`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct OrderMeasureConfig {
+    /// Relative half-width of the fundamental's search, 0 to 0.1 (0: none).
+    pub search: f64,
+    /// Find, subtract and mask strong lines that are not the defect's.
+    pub foreign_lines: bool,
+    /// Each order's noise from the local floor.
+    pub local_noise: bool,
+    /// When the record states no excitation: look for it among the strong lines in
+    /// this band, Hz.
+    pub find_excitation: Option<[f64; 2]>,
+}
+
+impl OrderMeasureConfig {
+    /// Whether everything is off (the lines at the kinematic BPFO).
+    pub fn is_off(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 impl Default for FeatureConfig {
@@ -98,6 +126,7 @@ impl Default for FeatureConfig {
             prewhiten: false,
             envelope: EnvelopeKind::Squared,
             orders: 0,
+            order_measure: OrderMeasureConfig::default(),
         }
     }
 }
@@ -116,6 +145,13 @@ impl FeatureConfig {
         }
         if self.orders > 20 {
             return bad("orders", f64::from(self.orders), "0 to 20");
+        }
+        if !(0.0..=0.1).contains(&self.order_measure.search) {
+            return bad(
+                "order_measure.search",
+                self.order_measure.search,
+                "0 to 0.1",
+            );
         }
         if !(0.0..=0.1).contains(&self.slip_tolerance) {
             return bad("slip_tolerance", self.slip_tolerance, "0 to 0.1");
@@ -180,6 +216,9 @@ pub struct Analysis {
     /// Noise standard deviation of one component of those lines (`NaN` unless
     /// configured).
     pub order_noise: f64,
+    /// The fundamental, excitation, foreign lines and per-order noise of those lines,
+    /// when [`FeatureConfig::order_measure`] is on.
+    pub order_measurement: Option<Measurement>,
 }
 
 /// All features of windows of one length and rate; built once per stream.
@@ -273,6 +312,7 @@ impl FeatureExtractor {
             series,
             orders: Vec::with_capacity(config.orders as usize),
             order_noise: f64::NAN,
+            order_measurement: None,
         };
         let orders = if config.bearing.is_some() && config.orders > 0 {
             Some(OrderPlan::new(len, sample_rate_hz)?)
@@ -406,7 +446,30 @@ impl FeatureExtractor {
         // The order lines are of the raw window: whitening would flatten the pulse's
         // spectrum they measure.
         match (&mut self.orders, faults) {
+            (Some(p), Some(f)) if !self.config.order_measure.is_off() => {
+                let m = &self.config.order_measure;
+                let opts = MeasureOptions {
+                    search: m.search,
+                    excitation_hz,
+                    find_excitation: m.find_excitation.map(|[a, b]| (a, b)),
+                    foreign_lines: m.foreign_lines,
+                    local_noise: m.local_noise,
+                    shaft_hz: Some(f.shaft_hz),
+                };
+                let meas = p.measure(
+                    x,
+                    self.sample_rate_hz,
+                    f.bpfo_hz,
+                    self.config.orders,
+                    &opts,
+                    &mut self.order_scratch,
+                    &mut a.orders,
+                )?;
+                a.order_noise = meas.global_noise;
+                a.order_measurement = Some(meas);
+            }
             (Some(p), Some(f)) => {
+                a.order_measurement = None;
                 let interferers: Vec<f64> = excitation_hz
                     .map(|e| (1..=3).map(|m| f64::from(m) * e).collect())
                     .unwrap_or_default();
@@ -424,6 +487,7 @@ impl FeatureExtractor {
             _ => {
                 a.orders.clear();
                 a.order_noise = f64::NAN;
+                a.order_measurement = None;
             }
         }
         let signal: &[f64] = match &mut self.prewhiten {

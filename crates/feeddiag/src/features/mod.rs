@@ -7,6 +7,7 @@
 pub mod bands;
 mod error;
 pub mod extractor;
+pub mod floor;
 pub mod orders;
 pub mod series;
 pub mod source;

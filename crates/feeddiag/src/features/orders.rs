@@ -67,6 +67,7 @@ pub struct OrderPlan {
     sample_rate_hz: f64,
     spectrum: AmplitudeSpectrumPlan,
     scratch: Vec<f64>,
+    power: Vec<f64>,
 }
 
 /// Samples after which the phasor recurrence is re-seeded from `sin_cos` (keeps the
@@ -92,6 +93,7 @@ impl OrderPlan {
             sample_rate_hz,
             spectrum: AmplitudeSpectrumPlan::new(n, sample_rate_hz, WindowKind::Hann)?,
             scratch: Vec::with_capacity(n / 2 + 1),
+            power: Vec::with_capacity(n / 2 + 1),
         })
     }
 
@@ -196,11 +198,36 @@ impl OrderPlan {
             cleaned
         };
         let mean = if interferers.is_empty() { mean } else { 0.0 };
+        self.lines_of(x, mean, fs, base_hz, orders, &interferers, out);
+    }
+
+    /// The lines of orders `1..=orders` of `base_hz` in `x` (mean `mean`), `NaN` for
+    /// orders within two bins of a frequency in `masks` and at or beyond Nyquist. The
+    /// phase reference is order 1's even when it is masked (its line measured on `x`
+    /// as it is).
+    #[allow(clippy::too_many_arguments)]
+    fn lines_of(
+        &self,
+        x: &[f64],
+        mean: f64,
+        fs: f64,
+        base_hz: f64,
+        orders: u32,
+        masks: &[f64],
+        out: &mut Vec<OrderLine>,
+    ) {
+        out.clear();
+        let df = fs / x.len().max(1) as f64;
         let mut phi1 = 0.0;
         for k in 1..=orders {
             let f = f64::from(k) * base_hz;
-            let masked = interferers.iter().any(|&g| (f - g).abs() <= 2.0 * df);
-            if masked || !(f.is_finite() && f > 0.0 && f < 0.5 * fs) {
+            let masked = masks.iter().any(|&g| (f - g).abs() <= 2.0 * df);
+            let beyond = !(f.is_finite() && f > 0.0 && f < 0.5 * fs);
+            if k == 1 && masked && !beyond {
+                let (re, im) = self.line(x, mean, f, fs);
+                phi1 = im.atan2(re);
+            }
+            if masked || beyond {
                 out.push(OrderLine {
                     order: k,
                     frequency_hz: f,
@@ -226,6 +253,533 @@ impl OrderPlan {
         }
     }
 }
+
+/// What a line that is not the defect's is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LineKind {
+    /// The harmonic excitation or one of its first three harmonics.
+    Excitation,
+    /// Within a bin of a harmonic of 50 Hz or 60 Hz.
+    Mains,
+    /// Within a bin of the shaft's 1× or 2×.
+    Shaft,
+    /// Any other strong narrow line.
+    Foreign,
+}
+
+impl LineKind {
+    /// `excitation`, `mains`, `shaft` or `foreign`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LineKind::Excitation => "excitation",
+            LineKind::Mains => "mains",
+            LineKind::Shaft => "shaft",
+            LineKind::Foreign => "foreign",
+        }
+    }
+}
+
+/// A line of the window that is not one of the defect's orders.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ForeignLine {
+    /// Frequency, Hz (refined to a small fraction of a bin).
+    pub frequency_hz: f64,
+    /// Amplitude, in the record's units.
+    pub amplitude: f64,
+    /// What it is taken for.
+    pub kind: LineKind,
+    /// The order it masks (within two bins of it), if any.
+    pub masks_order: Option<u32>,
+}
+
+/// How the fundamental search ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SearchOutcome {
+    /// No search asked for: the lines at the kinematic frequency.
+    NotSearched,
+    /// The record's lines are not significantly better fitted off the kinematic
+    /// frequency (or are not there at all): the lines at the kinematic frequency.
+    Kinematic,
+    /// A comb of lines significantly better fitted within the search range.
+    Found,
+    /// The best comb lies beyond the search range (in the doubled range): the lines are
+    /// measured at the kinematic frequency, and the diagnosis should not be trusted.
+    Beyond,
+}
+
+/// The defect's fundamental as measured ([`OrderPlan::measure`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Fundamental {
+    /// The kinematic frequency (the given speed's BPFO), Hz.
+    pub kinematic_hz: f64,
+    /// The frequency the orders were measured at, Hz.
+    pub hz: f64,
+    /// The comb's maximum over the doubled search range, Hz.
+    pub best_hz: f64,
+    /// The capped comb statistic at `best_hz`.
+    pub statistic: f64,
+    /// The comb statistic at the kinematic frequency.
+    pub kinematic_statistic: f64,
+    /// The significance threshold the statistic was held to.
+    pub threshold: f64,
+    /// How the search ended.
+    pub outcome: SearchOutcome,
+}
+
+/// What [`OrderPlan::measure`] may look for. `Default`: nothing (the lines at the given
+/// frequency, as [`OrderPlan::lines_without`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MeasureOptions {
+    /// Relative half-width of the fundamental's search (0.03: ±3 %); 0: no search.
+    pub search: f64,
+    /// The excitation's frequency, Hz, when known.
+    pub excitation_hz: Option<f64>,
+    /// Look for the excitation among the strong lines in this band, Hz, when it is not
+    /// known.
+    pub find_excitation: Option<(f64, f64)>,
+    /// Find, subtract and mask strong lines that are not the defect's.
+    pub foreign_lines: bool,
+    /// The noise of each order from the local floor ([`super::floor`]).
+    pub local_noise: bool,
+    /// The shaft frequency, Hz (to name its lines).
+    pub shaft_hz: Option<f64>,
+}
+
+/// What [`OrderPlan::measure`] found besides the lines.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Measurement {
+    /// The fundamental.
+    pub fundamental: Fundamental,
+    /// The excitation's frequency used (given or found), Hz; `None`: none.
+    pub excitation_hz: Option<f64>,
+    /// Whether that excitation was found in the window (not given).
+    pub excitation_found: bool,
+    /// The noise `σ_c` of one component of each order's line (`orders` values).
+    pub noise: Vec<f64>,
+    /// The global (white) estimate of `σ_c` ([`OrderPlan::component_noise`]).
+    pub global_noise: f64,
+    /// The lines found that are not the defect's.
+    pub lines: Vec<ForeignLine>,
+}
+
+/// Cap of one order's contribution to the comb statistic (`|X_k|²/σ_k²`): one foreign
+/// line in the search span of one order cannot make a comb on its own.
+pub const COMB_CAP: f64 = 20.0;
+
+/// The comb's maximum must beat the kinematic frequency's statistic by this (the 10⁻³
+/// point of χ²₁) to move the fundamental.
+pub const COMB_IMPROVEMENT: f64 = 10.83;
+
+/// A line this close to a harmonic of 50 or 60 Hz is taken for mains, Hz.
+pub const MAINS_TOLERANCE_HZ: f64 = 0.1;
+
+/// Strong lines examined at most.
+const MAX_PEAKS: usize = 32;
+
+/// Golden-section maximisation of `g` on `[a, b]`.
+fn golden_max(mut a: f64, mut b: f64, iters: usize, g: &mut dyn FnMut(f64) -> f64) -> (f64, f64) {
+    let r = 0.5 * (5f64.sqrt() - 1.0);
+    let mut c = b - r * (b - a);
+    let mut d = a + r * (b - a);
+    let (mut gc, mut gd) = (g(c), g(d));
+    for _ in 0..iters {
+        if gc >= gd {
+            b = d;
+            d = c;
+            gd = gc;
+            c = b - r * (b - a);
+            gc = g(c);
+        } else {
+            a = c;
+            c = d;
+            gc = gd;
+            d = a + r * (b - a);
+            gd = g(d);
+        }
+    }
+    if gc >= gd {
+        (c, gc)
+    } else {
+        (d, gd)
+    }
+}
+
+impl OrderPlan {
+    /// Subtract the line at `f` (estimated on `x` itself) from `x` (zero mean).
+    fn subtract(&self, x: &mut [f64], f: f64, fs: f64) {
+        let (re, im) = self.line(x, 0.0, f, fs);
+        let w = 2.0 * std::f64::consts::PI * f / fs;
+        for (i, v) in x.iter_mut().enumerate() {
+            let (s, c) = (w * i as f64).sin_cos();
+            *v -= re * c - im * s;
+        }
+    }
+
+    /// The power spectrum `|X_i|²` of zero-mean `x`, into `self.power`.
+    fn power_of(&mut self, x: &[f64]) -> Result<(), SignalError> {
+        let a = self.spectrum.process(x)?;
+        self.power.clear();
+        self.power.extend(a.iter().map(|v| v * v));
+        Ok(())
+    }
+
+    /// The lines of orders `1..=orders` of a defect whose kinematic fundamental is
+    /// `base_hz`, in window `x` at `fs`, with the fundamental searched, the excitation
+    /// found, foreign lines masked and the noise of each order measured as `opts` asks
+    /// (module documentation). `cleaned` is scratch; the lines go into `out`.
+    ///
+    /// # Errors
+    /// [`SignalError`] for another length than planned.
+    #[allow(clippy::too_many_lines)]
+    pub fn measure(
+        &mut self,
+        x: &[f64],
+        fs: f64,
+        base_hz: f64,
+        orders: u32,
+        opts: &MeasureOptions,
+        cleaned: &mut Vec<f64>,
+        out: &mut Vec<OrderLine>,
+    ) -> Result<Measurement, SignalError> {
+        let global_noise = self.component_noise(x)?;
+        let n = x.len().min(self.window.len());
+        let df = fs / n.max(1) as f64;
+        let nyq = 0.5 * fs;
+        let mean = x[..n].iter().sum::<f64>() / n.max(1) as f64;
+        cleaned.clear();
+        cleaned.extend(x[..n].iter().map(|v| v - mean));
+        let first = (1.0 / df).ceil().max(1.0) as usize;
+        let last = (n / 2).max(first + 1);
+        let k_max = f64::from(orders.max(1));
+        let s = opts.search.max(0.0);
+        let span = 2.0 * s;
+        // The band where lines matter: leakage reaches a dozen bins.
+        let top = ((k_max + 1.0) * base_hz * (1.0 + span) + 12.0 * df).min(nyq);
+        let exc_top = opts
+            .find_excitation
+            .map_or(0.0, |(_, hi)| hi * 1.02 + 2.0 * df);
+        let mut peaks: Vec<(f64, f64)> = Vec::new();
+        if opts.foreign_lines || (opts.excitation_hz.is_none() && opts.find_excitation.is_some()) {
+            self.power_of(cleaned)?;
+            let hi_bin = ((top.max(exc_top) / df).ceil() as usize).min(last);
+            let mut scratch = std::mem::take(&mut self.scratch);
+            let bins =
+                super::floor::strong_peaks(&self.power, first, hi_bin, MAX_PEAKS, &mut scratch);
+            self.scratch = scratch;
+            for i in bins {
+                let c = i as f64 * df;
+                let (f, a2) = golden_max(c - 0.6 * df, c + 0.6 * df, 24, &mut |f| {
+                    let (re, im) = self.line(cleaned, 0.0, f, fs);
+                    re * re + im * im
+                });
+                peaks.push((f, a2.sqrt()));
+            }
+        }
+        // The excitation: given, or the strongest line in its band that is not an order
+        // line (one near an order counts if ten times its neighbouring orders).
+        let mut excitation_found = false;
+        let excitation = match (opts.excitation_hz, opts.find_excitation) {
+            (Some(e), _) => Some(e),
+            (None, Some((lo, hi))) => {
+                let near_order = |f: f64| {
+                    let k = (f / base_hz).round().max(1.0);
+                    ((f - k * base_hz).abs() <= k * base_hz * span + 2.0 * df).then_some(k)
+                };
+                let mut best: Option<(f64, f64)> = None;
+                for &(f, a) in &peaks {
+                    if f < lo * 0.98 || f > hi * 1.02 {
+                        continue;
+                    }
+                    if let Some(k) = near_order(f) {
+                        let nb = [k - 1.0, k + 1.0]
+                            .iter()
+                            .filter(|&&m| m >= 1.0)
+                            .map(|&m| {
+                                let (re, im) = self.line(cleaned, 0.0, m * base_hz, fs);
+                                re.hypot(im)
+                            })
+                            .fold(0.0, f64::max);
+                        if a < 10.0 * nb {
+                            continue;
+                        }
+                    }
+                    if best.is_none_or(|(_, b)| a > b) {
+                        best = Some((f, a));
+                    }
+                }
+                excitation_found = best.is_some();
+                best.map(|(f, _)| f)
+            }
+            (None, None) => None,
+        };
+        let known: Vec<f64> = excitation
+            .map(|e| {
+                (1..=3)
+                    .map(|m| f64::from(m) * e)
+                    .filter(|&f| f.is_finite() && f > 2.0 * df && f < nyq - 2.0 * df)
+                    .collect()
+            })
+            .unwrap_or_default();
+        for &f in &known {
+            self.subtract(cleaned, f, fs);
+        }
+        // The global floor, for the comb and as the floor's lower bound.
+        let g2 = global_noise * global_noise;
+        // The fundamental.
+        let mut fundamental = Fundamental {
+            kinematic_hz: base_hz,
+            hz: base_hz,
+            best_hz: base_hz,
+            statistic: f64::NAN,
+            kinematic_statistic: f64::NAN,
+            threshold: f64::NAN,
+            outcome: SearchOutcome::NotSearched,
+        };
+        if s > 0.0 && base_hz.is_finite() && base_hz > 0.0 {
+            // Orders whose whole span stays clear of the known lines and below Nyquist.
+            let used: Vec<f64> = (1..=orders)
+                .map(f64::from)
+                .filter(|&k| {
+                    let (a, b) = (k * base_hz * (1.0 - span), k * base_hz * (1.0 + span));
+                    b < nyq - 2.0 * df
+                        && known.iter().all(|&g| g < a - 2.0 * df || g > b + 2.0 * df)
+                })
+                .collect();
+            if let Some(&kt) = used.last() {
+                // The noise of each used order: the local floor at its kinematic place
+                // (when asked), else the global one.
+                let var: Vec<f64> = if opts.local_noise {
+                    self.power_of(cleaned)?;
+                    let excl: Vec<f64> = known
+                        .iter()
+                        .copied()
+                        .chain(peaks.iter().map(|p| p.0))
+                        .collect();
+                    let mut scratch = std::mem::take(&mut self.scratch);
+                    let v = used
+                        .iter()
+                        .map(|&k| {
+                            let f = k * base_hz;
+                            // The whole span of this order is signal.
+                            let mut ex = excl.clone();
+                            ex.push(f * (1.0 - span));
+                            ex.push(f * (1.0 + span));
+                            ex.push(f);
+                            super::floor::local_floor(
+                                &self.power,
+                                df,
+                                f,
+                                &ex,
+                                first,
+                                last,
+                                &mut scratch,
+                            )
+                            .map_or(g2, |p| {
+                                let l = p / (2.0 * std::f64::consts::LN_2);
+                                if l > 1.5 * g2 {
+                                    l
+                                } else {
+                                    g2
+                                }
+                            })
+                        })
+                        .collect();
+                    self.scratch = scratch;
+                    v
+                } else {
+                    vec![g2; used.len()]
+                };
+                let comb = |f: f64| -> f64 {
+                    used.iter()
+                        .zip(&var)
+                        .map(|(&k, &v)| {
+                            let (re, im) = self.line(cleaned, 0.0, k * f, fs);
+                            ((re * re + im * im) / v.max(f64::MIN_POSITIVE)).min(COMB_CAP)
+                        })
+                        .sum()
+                };
+                let (lo, hi) = (base_hz * (1.0 - span), base_hz * (1.0 + span));
+                let step = 0.2 * df / kt;
+                let steps = (((hi - lo) / step).ceil() as usize).max(2);
+                let mut best = (base_hz, f64::NEG_INFINITY);
+                for i in 0..=steps {
+                    let f = lo + (hi - lo) * i as f64 / steps as f64;
+                    let v = comb(f);
+                    if v > best.1 {
+                        best = (f, v);
+                    }
+                }
+                let (bf, bv) = golden_max(
+                    (best.0 - step).max(lo),
+                    (best.0 + step).min(hi),
+                    16,
+                    &mut |f| comb(f),
+                );
+                let (bf, bv) = if bv >= best.1 { (bf, bv) } else { best };
+                let kin = comb(base_hz);
+                let looks = (2.0 * span * base_hz * kt / df).max(1.0);
+                let threshold =
+                    crate::numeric::gamma::chi2_isf(2.0 * used.len() as f64, 1e-3 / looks);
+                let outcome = if bv > threshold && bv - kin > COMB_IMPROVEMENT {
+                    if (bf / base_hz - 1.0).abs() <= s {
+                        SearchOutcome::Found
+                    } else {
+                        SearchOutcome::Beyond
+                    }
+                } else {
+                    SearchOutcome::Kinematic
+                };
+                fundamental = Fundamental {
+                    kinematic_hz: base_hz,
+                    hz: if outcome == SearchOutcome::Found {
+                        bf
+                    } else {
+                        base_hz
+                    },
+                    best_hz: bf,
+                    statistic: bv,
+                    kinematic_statistic: kin,
+                    threshold,
+                    outcome,
+                };
+            } else {
+                fundamental.outcome = SearchOutcome::Kinematic;
+            }
+        }
+        let f0 = fundamental.hz;
+        // The lines: the excitation's, and the strong ones that are neither an order of
+        // f0 (within half a bin) nor a sideband of the excitation.
+        let mut lines: Vec<ForeignLine> = Vec::new();
+        for &g in &known {
+            lines.push(ForeignLine {
+                frequency_hz: g,
+                amplitude: f64::NAN,
+                kind: LineKind::Excitation,
+                masks_order: None,
+            });
+        }
+        if opts.foreign_lines {
+            let sh = opts.shaft_hz.unwrap_or(f64::NAN);
+            let named = |f: f64| -> LineKind {
+                let mains = |h: f64| (f - h).abs() <= MAINS_TOLERANCE_HZ;
+                let near = |h: f64| (f - h).abs() <= 0.3 * df;
+                if (1..=20).any(|m| mains(50.0 * f64::from(m)) || mains(60.0 * f64::from(m))) {
+                    LineKind::Mains
+                } else if near(sh) || near(2.0 * sh) {
+                    LineKind::Shaft
+                } else {
+                    LineKind::Foreign
+                }
+            };
+            for &(f, a) in &peaks {
+                if f > top || known.iter().any(|&g| (f - g).abs() <= 2.0 * df) {
+                    continue;
+                }
+                let k = (f / f0).round();
+                let on_order = k >= 1.0 && (f - k * f0).abs() <= 0.5 * df;
+                // The model's own lines besides the orders: the excitation's sidebands at
+                // the defect's orders and at the shaft's 1× and 2×, and the orders'
+                // shaft sidebands.
+                let near = |h: f64| (f - h).abs() <= 0.3 * df;
+                let sideband = known.iter().any(|&g| {
+                    let m = ((f - g) / f0).round();
+                    (m != 0.0 && m.abs() <= 12.0 && near(g + m * f0))
+                        || [-2.0, -1.0, 1.0, 2.0].iter().any(|&n| near(g + n * sh))
+                }) || (k >= 1.0
+                    && [-2.0, -1.0, 1.0, 2.0]
+                        .iter()
+                        .any(|&n| near(k * f0 + n * sh) || near((k + 1.0) * f0 + n * sh)));
+                let kind = named(f);
+                if (on_order || sideband) && kind == LineKind::Foreign {
+                    continue;
+                }
+                lines.push(ForeignLine {
+                    frequency_hz: f,
+                    amplitude: a,
+                    kind,
+                    masks_order: None,
+                });
+            }
+            // Subtract the lines that are not orders (one on an order cannot be: it is
+            // only masked).
+            for l in lines.iter().filter(|l| l.kind != LineKind::Excitation) {
+                let k = (l.frequency_hz / f0).round();
+                if !(k >= 1.0 && (l.frequency_hz - k * f0).abs() <= 0.5 * df) {
+                    self.subtract(cleaned, l.frequency_hz, fs);
+                }
+            }
+        }
+        // Masks: an order within two bins of a line that is not the defect's.
+        for l in &mut lines {
+            let k = (l.frequency_hz / f0).round();
+            if k >= 1.0 && k <= k_max && (l.frequency_hz - k * f0).abs() <= 2.0 * df {
+                l.masks_order = Some(k as u32);
+            }
+        }
+        // The noise of each order.
+        let mut noise = vec![global_noise; orders as usize];
+        if opts.local_noise {
+            self.power_of(cleaned)?;
+            let mut excl: Vec<f64> = lines.iter().map(|l| l.frequency_hz).collect();
+            excl.extend(peaks.iter().map(|p| p.0));
+            let top_k = ((top + HALF_WIDTH_MARGIN * df) / f0).ceil().max(1.0) as usize;
+            excl.extend((1..=top_k).map(|k| k as f64 * f0));
+            for &g in &known {
+                excl.extend(
+                    (-12..=12)
+                        .filter(|&m| m != 0)
+                        .map(|m| g + f64::from(m) * f0),
+                );
+            }
+            let mut scratch = std::mem::take(&mut self.scratch);
+            for (k, v) in noise.iter_mut().enumerate() {
+                let f = (k + 1) as f64 * f0;
+                if f >= nyq {
+                    continue;
+                }
+                if let Some(p) =
+                    super::floor::local_floor(&self.power, df, f, &excl, first, last, &mut scratch)
+                {
+                    let l = p / (2.0 * std::f64::consts::LN_2);
+                    if l > 1.5 * g2 {
+                        *v = l.sqrt();
+                    }
+                }
+            }
+            self.scratch = scratch;
+        }
+        // The lines at f0.
+        let masked: Vec<u32> = lines.iter().filter_map(|l| l.masks_order).collect();
+        let mut known_masks = known.clone();
+        known_masks.extend(
+            lines
+                .iter()
+                .filter(|l| l.masks_order.is_some())
+                .map(|l| l.frequency_hz),
+        );
+        self.lines_of(cleaned, 0.0, fs, f0, orders, &known_masks, out);
+        for l in out.iter_mut() {
+            if masked.contains(&l.order) {
+                l.amplitude = f64::NAN;
+                l.in_phase = f64::NAN;
+                l.quadrature = f64::NAN;
+            }
+        }
+        Ok(Measurement {
+            fundamental,
+            excitation_hz: excitation,
+            excitation_found,
+            noise,
+            global_noise,
+            lines,
+        })
+    }
+}
+
+/// Bins beyond the band's top whose orders are left out of the floor estimates.
+const HALF_WIDTH_MARGIN: f64 = super::floor::HALF_WIDTH_BINS;
 
 #[cfg(test)]
 mod tests {

@@ -866,6 +866,7 @@ impl Grid {
             prewhiten: f.prewhiten,
             envelope: f.envelope,
             orders: f.orders,
+            order_measure: Default::default(),
         }
     }
 

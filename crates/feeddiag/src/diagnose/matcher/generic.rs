@@ -495,6 +495,7 @@ impl GenericModel {
             band_size: band.len(),
             nearest,
             statistic: None,
+            lines: None,
         })
     }
 }

@@ -113,6 +113,41 @@ impl Grid {
             bracket(&self.forces, op.force_n, "force (N)")?,
         ])
     }
+
+    /// As [`Grid::brackets`], for the order-line model: the force is not interpolated
+    /// on. The order lines do not depend on F0 (measured: `cargo run --release
+    /// --example order_force`), so any force ≥ 0, or an unknown one (NaN), takes the
+    /// force node nearest to it (the shipped library has one, 50 N).
+    ///
+    /// # Errors
+    /// [`MatchError::OutsideGrid`] for speed or excitation, or a negative force.
+    pub(super) fn brackets_orders(&self, op: &OperatingPoint) -> Result<Brackets, MatchError> {
+        let f = op.force_n;
+        if f < 0.0 || f.is_infinite() {
+            return Err(MatchError::OutsideGrid {
+                what: "force (N)",
+                got: f,
+                low: 0.0,
+                high: f64::INFINITY,
+            });
+        }
+        let target = if f.is_nan() {
+            self.forces.iter().sum::<f64>() / self.forces.len().max(1) as f64
+        } else {
+            f
+        };
+        let node = self
+            .forces
+            .iter()
+            .enumerate()
+            .min_by(|a, b| (a.1 - target).abs().total_cmp(&(b.1 - target).abs()))
+            .map_or(0, |(i, _)| i);
+        Ok([
+            bracket(&self.speeds, op.speed_rad_s, "speed (rad/s)")?,
+            bracket(&self.excitations, op.excitation_hz, "excitation (Hz)")?,
+            vec![(node, 1.0)],
+        ])
+    }
 }
 
 pub(super) fn axis(values: impl Iterator<Item = f64>) -> Vec<f64> {

@@ -99,6 +99,8 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::stream::{WindowEstimate, WindowEstimator};
+use crate::features::extractor::OrderMeasureConfig;
+use crate::features::orders::Measurement;
 use crate::features::{
     FeatureConfig, FeatureError, FeatureExtractor, FeatureSchema, FeatureVector,
 };
@@ -167,6 +169,10 @@ pub struct MatcherConfig {
     /// the excitation's response, nearly independent of the defect: another machine,
     /// sensor, gain or unit).
     pub level_tolerance: f64,
+    /// Order-line model: how a record's order lines are measured (the fundamental
+    /// searched within ±`search`, foreign lines masked, local noise floor; [`lines`]).
+    /// The library's entries are always measured at the kinematic BPFO.
+    pub measure: OrderMeasureConfig,
 }
 
 impl Default for MatcherConfig {
@@ -179,6 +185,12 @@ impl Default for MatcherConfig {
             interval_chi2: 3.841_458_820_694_124,
             no_match_p: 1e-3,
             level_tolerance: 2.0,
+            measure: OrderMeasureConfig {
+                search: lines::SEARCH,
+                foreign_lines: true,
+                local_noise: true,
+                find_excitation: None,
+            },
         }
     }
 }
@@ -315,6 +327,11 @@ pub struct Estimate {
     pub nearest: Vec<Neighbour>,
     /// The order-line model's test statistics (`None` for the generic feature distance).
     pub statistic: Option<OrderStatistic>,
+    /// What the record's order lines were measured at: the defect's fundamental (BPFO)
+    /// found in it, the slip and speed it implies, the excitation, the lines that are
+    /// not the defect's, and the warnings they raise (`None` for the generic feature
+    /// distance, or when the lines were measured at the kinematic BPFO unsearched).
+    pub lines: Option<LineReport>,
 }
 
 /// The goodness-of-fit statistics of the order-line model.
@@ -367,7 +384,10 @@ impl WindowEstimate for Estimate {
 
 mod generic;
 mod grid;
+pub mod lines;
 mod orders;
+
+pub use lines::LineReport;
 
 use generic::GenericModel;
 use grid::Grid;
@@ -390,6 +410,8 @@ pub struct Matcher {
     orders: Option<OrderModel>,
     /// The windows a stream has matched so far ([`WindowEstimator::combined`]).
     running: Option<RunningSums>,
+    /// What the last window's order lines were measured at.
+    last_lines: Option<LineReport>,
 }
 
 /// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
@@ -457,6 +479,16 @@ impl Matcher {
         let grid = Grid::new(library);
         let generic = GenericModel::new(library, &grid)?;
         let orders = OrderModel::new(library, &grid);
+        // A record's order lines are measured as the configuration says; the library's
+        // entries were at the kinematic BPFO.
+        let mut feature_config = library.feature_config().clone();
+        if orders.is_some() {
+            let mut m = config.measure;
+            if let (Some(lo), Some(hi)) = (grid.excitations.first(), grid.excitations.last()) {
+                m.find_excitation = Some([*lo, *hi]);
+            }
+            feature_config.order_measure = m;
+        }
         Ok(Matcher {
             config,
             schema: Arc::clone(library.schema()),
@@ -467,13 +499,14 @@ impl Matcher {
             sample_rate_hz: header.sample_rate_hz,
             window_samples: header.window_samples,
             extractor: Extractor::new(
-                library.feature_config().clone(),
+                feature_config,
                 header.sample_rate_hz,
                 header.window_samples,
                 header.quantity.units(),
             )?,
             op: None,
             running: None,
+            last_lines: None,
         })
     }
 
@@ -525,7 +558,17 @@ impl Matcher {
                 library: self.quantity,
             });
         }
-        self.grid.brackets(op)?;
+        if self.orders.is_some() {
+            // The order-line model does not interpolate on the force, and an unknown
+            // excitation (NaN) is looked for in each window.
+            let mut o = *op;
+            if o.excitation_hz.is_nan() {
+                o.excitation_hz = self.grid.excitations[self.grid.excitations.len() / 2];
+            }
+            self.grid.brackets_orders(&o)?;
+        } else {
+            self.grid.brackets(op)?;
+        }
         Ok(())
     }
 
@@ -553,31 +596,54 @@ impl Matcher {
         windows: &[FeatureVector],
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
+        let measured: Vec<(&FeatureVector, Option<&Measurement>)> =
+            windows.iter().map(|w| (w, None)).collect();
+        self.estimate_measured(&measured, op)
+    }
+
+    /// As [`Matcher::estimate_features_mean`], with what the extractor measured of each
+    /// window's order lines ([`lines`]): the fundamental found, the per-order noise, the
+    /// lines that are not the defect's. The library is interpolated at the speed the
+    /// fundamental implies; a fundamental beyond the search range gives `no_match`.
+    fn estimate_measured(
+        &self,
+        windows: &[(&FeatureVector, Option<&Measurement>)],
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
         if windows.is_empty() {
             return Err(MatchError::Library("no window to match".into()));
         }
         if let Some(om) = &self.orders {
             self.check_operating_point(op)?;
+            let reports: Vec<LineReport> = windows
+                .iter()
+                .filter_map(|(_, m)| m.map(|m| lines::report(m, op, self.config.measure.search)))
+                .collect();
+            let op_m = self.measured_op(op, &reports);
             // The mean of the windows' components; its noise variance is the mean of
             // theirs over the number of windows.
-            let mut sums = RunningSums::new(om.len(), *op);
-            for w in windows {
-                sums.add(om, w);
+            let mut sums = RunningSums::new(om.len(), op_m);
+            for (w, m) in windows {
+                sums.add(om, w, m.map(|m| &m.noise[..]));
             }
             let (y, v, rms) = sums.mean();
-            let vq = v / windows.len() as f64;
-            if !vq.is_finite() {
+            let vq: Vec<f64> = v.iter().map(|v| v / windows.len() as f64).collect();
+            if !vq.iter().all(|v| v.is_finite()) {
                 return Err(MatchError::Library(
                     "the window's order-line noise floor is not finite: a sample too large to square (near 1e308), or features without `ord_bpfo_noise`".into(),
                 ));
             }
             let query = Query {
                 y: &y,
-                noise_var: vq,
+                noise_var: &vq,
                 rms,
             };
-            return om.estimate(&self.grid, &self.config, &query, op);
+            let mut e = om.estimate(&self.grid, &self.config, &query, &op_m)?;
+            lines::attach(&mut e, reports);
+            return Ok(e);
         }
+        let windows: Vec<FeatureVector> = windows.iter().map(|(w, _)| (*w).clone()).collect();
+        let windows = &windows[..];
         self.check_operating_point(op)?;
         self.generic
             .estimate_mean(&self.grid, &self.config, &self.schema, windows, op)
@@ -593,8 +659,8 @@ impl Matcher {
         record: &Record,
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
-        let v = self.window_features(record, op)?;
-        self.estimate_features(&v, op)
+        let (v, m) = self.window_features(record, op)?;
+        self.estimate_measured(&[(&v, m.as_ref())], op)
     }
 
     /// Extract the features of several library-sized windows of one record and match
@@ -611,14 +677,49 @@ impl Matcher {
         for w in windows {
             features.push(self.window_features(w, op)?);
         }
-        self.estimate_features_mean(&features, op)
+        let measured: Vec<(&FeatureVector, Option<&Measurement>)> =
+            features.iter().map(|(v, m)| (v, m.as_ref())).collect();
+        self.estimate_measured(&measured, op)
+    }
+
+    /// The operating point the library is interpolated at: the speed the measured
+    /// fundamental implies (the mean over the windows; kept inside the grid), and the
+    /// excitation found when none was given.
+    fn measured_op(&self, op: &OperatingPoint, reports: &[LineReport]) -> OperatingPoint {
+        let mut m = *op;
+        if m.excitation_hz.is_nan() {
+            let ex = &self.grid.excitations;
+            let found = reports.iter().find_map(|r| r.excitation_hz);
+            m.excitation_hz = match (found, ex.first(), ex.last()) {
+                (Some(f), Some(&lo), Some(&hi)) => f.clamp(lo, hi),
+                // None: F0 = 0, and the node whose harmonics mask the fewest orders
+                // (the order lines do not depend on the excitation when there is none).
+                _ => {
+                    if found.is_none() && !reports.is_empty() {
+                        m.force_n = 0.0;
+                    }
+                    self.quietest_excitation(op, reports)
+                }
+            };
+        }
+        if reports.is_empty() {
+            return m;
+        }
+        let speed =
+            reports.iter().map(|r| r.implied_speed_rad_s).sum::<f64>() / reports.len() as f64;
+        if let (Some(&lo), Some(&hi)) = (self.grid.speeds.first(), self.grid.speeds.last()) {
+            if speed.is_finite() {
+                m.speed_rad_s = speed.clamp(lo, hi);
+            }
+        }
+        m
     }
 
     fn window_features(
         &mut self,
         record: &Record,
         op: &OperatingPoint,
-    ) -> Result<FeatureVector, MatchError> {
+    ) -> Result<(FeatureVector, Option<Measurement>), MatchError> {
         if record.len() != self.window_samples
             || (record.meta.sample_rate_hz - self.sample_rate_hz).abs() > 1e-9 * self.sample_rate_hz
         {
@@ -632,12 +733,23 @@ impl Matcher {
         // Fault frequencies follow the shaft speed of the operating point.
         let mut r = record.clone();
         r.meta.shaft_speed_hz = Some(op.speed_rad_s / (2.0 * std::f64::consts::PI));
-        // The excitation's lines are removed before the order lines are measured.
-        r.meta.excitation = Some(crate::record::Excitation {
-            frequency_hz: op.excitation_hz,
-            force_n: op.force_n,
-        });
-        Ok(self.extractor.inner.extract(&r)?)
+        // The excitation's lines are removed before the order lines are measured (an
+        // unknown excitation, NaN, is looked for).
+        r.meta.excitation = op
+            .excitation_hz
+            .is_finite()
+            .then_some(crate::record::Excitation {
+                frequency_hz: op.excitation_hz,
+                force_n: op.force_n,
+            });
+        let v = self.extractor.inner.extract(&r)?;
+        let m = self
+            .extractor
+            .inner
+            .last_analysis()
+            .order_measurement
+            .clone();
+        Ok((v, m))
     }
 
     /// Match one window at the operating point of [`Matcher::at`], or else of the
@@ -662,16 +774,55 @@ impl Matcher {
             })
     }
 
+    /// The excitation node whose first three harmonics come within two bins of the
+    /// fewest orders of the (measured) BPFO.
+    fn quietest_excitation(&self, op: &OperatingPoint, reports: &[LineReport]) -> f64 {
+        let ex = &self.grid.excitations;
+        let Some(om) = &self.orders else {
+            return ex[ex.len() / 2];
+        };
+        let bpfo = reports
+            .first()
+            .map_or_else(|| om.bpfo(op.speed_rad_s), |r| r.bpfo_hz);
+        let df = om.bin_hz();
+        let masked = |e: f64| {
+            (1..=om.max_order())
+                .filter(|&k| {
+                    let f = f64::from(k) * bpfo;
+                    (1..=3).any(|m| (f - f64::from(m) * e).abs() <= 2.0 * df)
+                })
+                .count()
+        };
+        // Ties: the middle node first.
+        let mid = ex.len() / 2;
+        let mut order: Vec<usize> = (0..ex.len()).collect();
+        order.sort_by_key(|&i| (i as isize - mid as isize).unsigned_abs());
+        order
+            .into_iter()
+            .min_by_key(|&i| masked(ex[i]))
+            .map_or(ex[mid], |i| ex[i])
+    }
+
     /// Add a window's features to the running sums of [`WindowEstimator::combined`].
-    fn accumulate(&mut self, features: &FeatureVector, op: OperatingPoint) {
+    fn accumulate(
+        &mut self,
+        features: &FeatureVector,
+        m: Option<&Measurement>,
+        op: OperatingPoint,
+    ) {
         let Some(om) = &self.orders else {
             return;
         };
+        let report = m.map(|m| lines::report(m, &op, self.config.measure.search));
+        let op = self.measured_op(&op, report.as_slice());
         let r = self
             .running
             .get_or_insert_with(|| RunningSums::new(om.len(), op));
-        r.add(om, features);
+        r.add(om, features, m.map(|m| &m.noise[..]));
         r.op = op;
+        if let Some(rep) = report {
+            self.last_lines = Some(rep);
+        }
     }
 }
 
@@ -683,9 +834,9 @@ impl WindowEstimator for Matcher {
     /// [`WindowEstimator::combined`].
     fn estimate(&mut self, window: &Record) -> Result<Estimate, MatchError> {
         let op = self.operating_point_of(window)?;
-        let features = self.window_features(window, &op)?;
-        let estimate = self.estimate_features(&features, &op)?;
-        self.accumulate(&features, op);
+        let (features, m) = self.window_features(window, &op)?;
+        let estimate = self.estimate_measured(&[(&features, m.as_ref())], &op)?;
+        self.accumulate(&features, m.as_ref(), op);
         Ok(estimate)
     }
 
@@ -699,16 +850,19 @@ impl WindowEstimator for Matcher {
             return None;
         }
         let (y, v, rms) = r.mean();
-        let vq = v / independent_windows.max(1.0);
-        if !vq.is_finite() {
+        let vq: Vec<f64> = v.iter().map(|v| v / independent_windows.max(1.0)).collect();
+        if !vq.iter().all(|v| v.is_finite()) {
             return None;
         }
         let query = Query {
             y: &y,
-            noise_var: vq,
+            noise_var: &vq,
             rms,
         };
-        om.estimate(&self.grid, &self.config, &query, &r.op).ok()
+        let mut e = om.estimate(&self.grid, &self.config, &query, &r.op).ok()?;
+        // The lines of the last window.
+        lines::attach(&mut e, self.last_lines.iter().cloned().collect());
+        Some(e)
     }
 
     /// A window without a usable signal (a dead or clipped sensor) is not matched, nor
@@ -732,6 +886,7 @@ impl WindowEstimator for Matcher {
             band_size: 0,
             nearest: Vec::new(),
             statistic: None,
+            lines: None,
         })
     }
 

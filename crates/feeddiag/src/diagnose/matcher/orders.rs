@@ -14,11 +14,11 @@ use crate::machine::geometry::BearingGeometry;
 use crate::numeric::gamma::{chi2_isf, chi2_sf};
 
 /// A record's order-line components as matched: the components, the noise variance of
-/// one component, and the record's RMS (for the level check).
+/// each component, and the record's RMS (for the level check).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Query<'a> {
     pub(super) y: &'a [f64],
-    pub(super) noise_var: f64,
+    pub(super) noise_var: &'a [f64],
     pub(super) rms: f64,
 }
 
@@ -29,7 +29,8 @@ pub(super) struct Query<'a> {
 pub(super) struct RunningSums {
     y: Vec<f64>,
     count: Vec<usize>,
-    v: f64,
+    /// Per component: the sum of the windows' noise variances.
+    v: Vec<f64>,
     rms2: f64,
     pub(super) windows: usize,
     pub(super) op: OperatingPoint,
@@ -40,15 +41,16 @@ impl RunningSums {
         RunningSums {
             y: vec![0.0; components],
             count: vec![0; components],
-            v: 0.0,
+            v: vec![0.0; components],
             rms2: 0.0,
             windows: 0,
             op,
         }
     }
 
-    /// Add one window's features.
-    pub(super) fn add(&mut self, om: &OrderModel, features: &FeatureVector) {
+    /// Add one window's features; `noise`: the noise `σ_c` of each order's line
+    /// (orders 1, 2, ...), else the features' global `ord_bpfo_noise` for every one.
+    pub(super) fn add(&mut self, om: &OrderModel, features: &FeatureVector, noise: Option<&[f64]>) {
         for (j, x) in order_components(&om.names, features)
             .into_iter()
             .enumerate()
@@ -58,14 +60,22 @@ impl RunningSums {
                 self.count[j] += 1;
             }
         }
-        self.v += features.get("ord_bpfo_noise").unwrap_or(f64::NAN).powi(2);
+        let global = features.get("ord_bpfo_noise").unwrap_or(f64::NAN);
+        for (j, v) in self.v.iter_mut().enumerate() {
+            let k = om.order[j] as usize;
+            let s = noise
+                .and_then(|n| n.get(k.wrapping_sub(1)).copied())
+                .filter(|s| s.is_finite())
+                .unwrap_or(global);
+            *v += s * s;
+        }
         self.rms2 += features.get("rms").unwrap_or(f64::NAN).powi(2);
         self.windows += 1;
     }
 
     /// The mean components (`NaN` where no window had one), the mean noise variance of
-    /// one window's component, and the RMS over the windows.
-    pub(super) fn mean(&self) -> (Vec<f64>, f64, f64) {
+    /// one window's component (per component), and the RMS over the windows.
+    pub(super) fn mean(&self) -> (Vec<f64>, Vec<f64>, f64) {
         let k = self.windows as f64;
         let y = self
             .y
@@ -73,7 +83,8 @@ impl RunningSums {
             .zip(&self.count)
             .map(|(&s, &c)| if c > 0 { s / c as f64 } else { f64::NAN })
             .collect();
-        (y, self.v / k, (self.rms2 / k).sqrt())
+        let v = self.v.iter().map(|v| v / k).collect();
+        (y, v, (self.rms2 / k).sqrt())
     }
 }
 
@@ -195,6 +206,23 @@ impl OrderModel {
 
     pub(super) fn len(&self) -> usize {
         self.names.len()
+    }
+
+    /// The kinematic BPFO at `speed_rad_s`, Hz.
+    pub(super) fn bpfo(&self, speed_rad_s: f64) -> f64 {
+        self.bearing
+            .fault_frequencies(speed_rad_s / (2.0 * std::f64::consts::PI))
+            .bpfo_hz
+    }
+
+    /// The DFT bin of the library's windows, Hz.
+    pub(super) fn bin_hz(&self) -> f64 {
+        self.bin_hz
+    }
+
+    /// The highest order of the components.
+    pub(super) fn max_order(&self) -> u32 {
+        self.order.iter().copied().max().unwrap_or(1)
     }
 }
 
@@ -344,7 +372,7 @@ impl OrderModel {
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
         let (yq, vq, rms_q) = (query.y, query.noise_var, query.rms);
-        let [bs, be, bf] = grid.brackets(op)?;
+        let [bs, be, bf] = grid.brackets_orders(op)?;
         let n = self.len();
         // Components the excitation's lines took: an order within two bins of one of the
         // first three harmonics of the excitation is not measured (features::orders).
@@ -357,7 +385,8 @@ impl OrderModel {
             .map(|j| {
                 let f = f64::from(self.order[j]) * bpfo;
                 yq[j].is_finite()
-                    && (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df)
+                    && (!op.excitation_hz.is_finite()
+                        || (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df))
             })
             .collect();
         let nu = mask.iter().filter(|&&m| m).count();
@@ -431,10 +460,22 @@ impl OrderModel {
             }
             s
         };
-        let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq + c.v + c.model[j]);
+        let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq[j] + c.v + c.model[j]);
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
         let d2_healthy = healthy.map_or(f64::INFINITY, node_d2);
-        let level_ratio = healthy.map_or(f64::NAN, |h| rms_q / h.rms);
+        // The RMS is the excitation's response, proportional to F0 (measured: `cargo
+        // run --release --example order_force`, 175, 350 and 560 nm at 25, 50 and 80 N
+        // healthy); the check compares it with the healthy entry's scaled to the force.
+        // Below half the node's force (or unknown) the defect's own lines (50–80 nm)
+        // weigh in the RMS and the check is not made (`level_ratio` NaN).
+        let node_force = bf.first().map_or(f64::NAN, |&(i, _)| grid.forces[i]);
+        let scale = op.force_n / node_force;
+        let level_checked = scale.is_finite() && scale >= 0.5;
+        let level_ratio = if level_checked {
+            healthy.map_or(f64::NAN, |h| rms_q / (h.rms * scale))
+        } else {
+            f64::NAN
+        };
 
         // The (shape, length, depth) search over the bilinear interpolation of the nodes.
         let (class_grid, shapes) = (&self.grid, &self.shapes);
@@ -476,7 +517,7 @@ impl OrderModel {
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     // The bilinear mix of the corners, inline (the hot loop of the search).
-                    let v = vq + cs.iter().zip(&w).map(|(c, w)| w * c.v).sum::<f64>();
+                    let v = cs.iter().zip(&w).map(|(c, w)| w * c.v).sum::<f64>();
                     // χ² with the model error as variance, without the Gaussian
                     // likelihood's ln(var) term: the interpolation error is systematic,
                     // not random, and that term (measured: `feeddiag eval --seed 7`)
@@ -488,7 +529,7 @@ impl OrderModel {
                         if !mask[j] {
                             continue;
                         }
-                        let (mut yj, mut var) = (0.0, v);
+                        let (mut yj, mut var) = (0.0, v + vq[j]);
                         for (c, &wc) in cs.iter().zip(&w) {
                             yj += wc * c.y[j];
                             var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
@@ -614,9 +655,10 @@ impl OrderModel {
             ),
         };
         let p_fit = chi2_sf(dof_fit as f64, d2_fit);
-        let level_ok = level_ratio.is_finite()
-            && level_ratio <= config.level_tolerance
-            && level_ratio >= 1.0 / config.level_tolerance;
+        let level_ok = !level_checked
+            || (level_ratio.is_finite()
+                && level_ratio <= config.level_tolerance
+                && level_ratio >= 1.0 / config.level_tolerance);
         // Evidence: the nodes nearest in D².
         let mut node_d2: Vec<(usize, usize, f64)> = yc
             .iter()
@@ -650,6 +692,7 @@ impl OrderModel {
             best_distance: d2_fit.sqrt(),
             band_size,
             nearest,
+            lines: None,
             statistic: Some(OrderStatistic {
                 chi2_healthy: d2_healthy,
                 chi2_best: d2_fit,
