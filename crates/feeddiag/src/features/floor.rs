@@ -49,7 +49,9 @@ fn median(v: &mut [f64]) -> Option<f64> {
 /// The local floor of `p` (bin powers, spacing `df`) at `f_hz`: the median power that a
 /// noise bin at `f_hz` would have (multiply by `1/(2 ln 2)` for `σ_c²`), leaving out
 /// bins within [`GUARD_BINS`] of any frequency in `exclude` (sorted or not) and bins
-/// below `first` or at or beyond `last`. `None` with fewer than 4 bins on both sides.
+/// below `first` or at or beyond `last`. With fewer than 4 bins on both sides, the
+/// band is widened (to 3 and then 6 times [`HALF_WIDTH_BINS`]); `None` if even that
+/// fails.
 pub fn local_floor(
     p: &[f64],
     df: f64,
@@ -59,9 +61,34 @@ pub fn local_floor(
     last: usize,
     scratch: &mut Vec<f64>,
 ) -> Option<f64> {
+    [1.0, 3.0, 6.0].iter().find_map(|&w| {
+        local_floor_within(
+            p,
+            df,
+            f_hz,
+            exclude,
+            first,
+            last,
+            w * HALF_WIDTH_BINS,
+            scratch,
+        )
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn local_floor_within(
+    p: &[f64],
+    df: f64,
+    f_hz: f64,
+    exclude: &[f64],
+    first: usize,
+    last: usize,
+    half_width: f64,
+    scratch: &mut Vec<f64>,
+) -> Option<f64> {
     let c = f_hz / df;
-    let lo = ((c - HALF_WIDTH_BINS).floor().max(first as f64)) as usize;
-    let hi = ((c + HALF_WIDTH_BINS).ceil() as usize).min(last.min(p.len()));
+    let lo = ((c - half_width).floor().max(first as f64)) as usize;
+    let hi = ((c + half_width).ceil() as usize).min(last.min(p.len()));
     let excluded = |i: usize| {
         let fi = i as f64 * df;
         exclude.iter().any(|&g| (fi - g).abs() <= GUARD_BINS * df)

@@ -726,13 +726,6 @@ impl OrderPlan {
             excl.extend(peaks.iter().map(|p| p.0));
             let top_k = ((top + HALF_WIDTH_MARGIN * df) / f0).ceil().max(1.0) as usize;
             excl.extend((1..=top_k).map(|k| k as f64 * f0));
-            for &g in &known {
-                excl.extend(
-                    (-12..=12)
-                        .filter(|&m| m != 0)
-                        .map(|m| g + f64::from(m) * f0),
-                );
-            }
             let mut scratch = std::mem::take(&mut self.scratch);
             for (k, v) in noise.iter_mut().enumerate() {
                 let f = (k + 1) as f64 * f0;
@@ -873,6 +866,54 @@ mod tests {
         assert!(out.iter().all(|l| l.amplitude.is_finite()));
         plan.lines_without(&x, fs, f0, 8, &[123.0], &mut scratch, &mut out);
         assert!(out[6].amplitude.is_nan(), "within two bins: not measured");
+    }
+
+    /// Pink noise under an excitation line: each order's local floor is the variance of
+    /// its line's components (the mean of `|X_k|²/(2σ_k²)` over windows near 1), where
+    /// the global (white) estimate is several times too low.
+    #[test]
+    fn local_floor_follows_pink_noise() {
+        let (fs, n, f0) = (10_000.0, 10_000, 14.1);
+        let mut plan = OrderPlan::new(n, fs).unwrap();
+        let opts = MeasureOptions {
+            excitation_hz: Some(120.0),
+            local_noise: true,
+            foreign_lines: true,
+            ..MeasureOptions::default()
+        };
+        let (mut scratch, mut out) = (Vec::new(), Vec::new());
+        let trials = 60;
+        let mut z = vec![0.0; 8];
+        let mut zg = vec![0.0; 8];
+        for t in 0..trials {
+            let mut x: Vec<f64> = (0..n)
+                .map(|i| 350e-9 * (2.0 * std::f64::consts::PI * 120.0 * i as f64 / fs).sin())
+                .collect();
+            crate::noise::add_coloured_noise(
+                &mut x,
+                20.0,
+                900 + t,
+                crate::noise::NoiseColour::Pink,
+            );
+            let m = plan
+                .measure(&x, fs, f0, 8, &opts, &mut scratch, &mut out)
+                .unwrap();
+            for k in 0..8 {
+                let a = out[k].amplitude;
+                if a.is_finite() {
+                    z[k] += a * a / (2.0 * m.noise[k] * m.noise[k]) / trials as f64;
+                    zg[k] += a * a / (2.0 * m.global_noise * m.global_noise) / trials as f64;
+                }
+            }
+        }
+        eprintln!("local {z:?}\nglobal {zg:?}");
+        for k in 0..8 {
+            if k == 7 {
+                continue; // 8 × 14.1 = 112.8 Hz: 7 bins from the excitation.
+            }
+            assert!((0.6..1.6).contains(&z[k]), "order {}: {}", k + 1, z[k]);
+        }
+        assert!(zg[0] > 5.0, "{zg:?}");
     }
 
     #[test]

@@ -463,6 +463,26 @@ impl OrderModel {
         let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq[j] + c.v + c.model[j]);
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
         let d2_healthy = healthy.map_or(f64::INFINITY, node_d2);
+        if std::env::var("FD_DEBUG_Z").is_ok() {
+            if let Some(h) = healthy {
+                let z: Vec<String> = (0..n)
+                    .map(|j| {
+                        format!(
+                            "{}:{:.1}({:.2e}/{:.2e})",
+                            self.names[j].trim_start_matches("ord_bpfo_"),
+                            (yq[j] - h.y[j]).powi(2) / (vq[j] + h.v + h.model[j]),
+                            yq[j],
+                            vq[j].sqrt()
+                        )
+                    })
+                    .collect();
+                eprintln!(
+                    "DBG op {:?} chi2_h {d2_healthy:.1} {}",
+                    (op.speed_rad_s, op.excitation_hz),
+                    z.join(" ")
+                );
+            }
+        }
         // The RMS is the excitation's response, proportional to F0 (measured: `cargo
         // run --release --example order_force`, 175, 350 and 560 nm at 25, 50 and 80 N
         // healthy); the check compares it with the healthy entry's scaled to the force.
