@@ -177,8 +177,14 @@ fn outside_grid_is_refused() {
         assert!(matches!(e, MatchError::OutsideGrid { .. }), "{e}");
         assert!(e.to_string().contains("outside the library's grid"), "{e}");
     }
+    // The order lines do not depend on F0 (issue 12, `examples/order_force.rs`): any
+    // force >= 0 is accepted, a negative one refused.
     let mut o = op(16.0, 120.0);
     o.force_n = 80.0;
+    assert!(m.check_operating_point(&o).is_ok());
+    o.force_n = 0.0;
+    assert!(m.check_operating_point(&o).is_ok());
+    o.force_n = -5.0;
     assert!(matches!(
         m.estimate_features(&v, &o),
         Err(MatchError::OutsideGrid { .. })

@@ -371,9 +371,10 @@ fn bad_flags_are_refused_naming_the_flag() {
             ],
             &["--library", "bad.jsonl"],
         ),
+        // --freq and --force are optional (issue 12); the speed is not.
         (
-            vec!["stream", "--library", LIB, "--fs", "10000", "--speed", "16"],
-            &["operating point is incomplete", "--freq", "--force"],
+            vec!["stream", "--library", LIB, "--fs", "10000", "--freq", "120"],
+            &["operating point is incomplete", "--speed"],
         ),
     ];
     for (args, want) in cases {

@@ -123,7 +123,7 @@ fn session_error(
             anyhow::anyhow!("{} {value} (expected a finite value > 0)", flag_of(field, req).0)
         }
         SessionError::Incomplete { .. } => anyhow::anyhow!(
-            "'{source}': the operating point is incomplete (its metadata lacks it; expected --speed W or --rpm R, --freq HZ and --force N)"
+            "'{source}': the operating point is incomplete (its metadata lacks it; expected --speed W or --rpm R; --freq HZ and --force N are optional: without them the excitation is looked for in the record)"
         ),
         SessionError::SampleRate { library, .. } => {
             let given = match req.fs {

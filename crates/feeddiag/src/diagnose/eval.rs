@@ -373,12 +373,6 @@ impl Evaluation {
         if spec.plain_lines {
             config.measure = Default::default();
         }
-        if let Ok(v) = std::env::var("FD_DEBUG_MEASURE") {
-            let b: Vec<&str> = v.split(',').collect();
-            config.measure.search = b[0].parse().unwrap_or(0.0);
-            config.measure.foreign_lines = b[1] == "1";
-            config.measure.local_noise = b[2] == "1";
-        }
         let matcher = Matcher::with_config(library, config)
             .map_err(|source| EvalError::Match { index: 0, source })?;
         Ok(Evaluation {

@@ -34,9 +34,29 @@
 //! window; an order within two bins of one of them is not measured (`NaN`: the
 //! subtraction took it too).
 //!
-//! The lines are taken at the computed frequency, not searched within a slip tolerance:
-//! the model does not slip, and a search would pick noise peaks at the high orders. A
-//! measured bearing that slips needs the envelope features instead.
+//! [`OrderPlan::lines`] and [`OrderPlan::lines_without`] take the lines at the computed
+//! frequency: a library's entries are simulated without slip at an exact speed, and are
+//! measured so. A record is measured by [`OrderPlan::measure`], which can also
+//! - search the defect's fundamental within a relative tolerance of the kinematic BPFO:
+//!   a phase-free comb `S(f) = Σ_k min(|X(k·f)|²/σ_k², 20)` over the orders (a zoom DFT
+//!   at exactly `k·f`), on a grid of a fifth of a bin at the highest order over twice
+//!   the tolerance, refined by golden section; the fundamental moves only when the comb
+//!   is significant and fits significantly better than at the kinematic BPFO (so a
+//!   record at the exact speed is measured where the library's entries were, and a
+//!   search cannot pick noise peaks), and a best comb beyond the tolerance is reported
+//!   ([`SearchOutcome::Beyond`]) rather than used;
+//! - find the excitation (the strongest strong line in a band, not an order line unless
+//!   ten times its neighbouring orders) when it is not given;
+//! - find the strong narrow lines that are not the defect's ([`super::floor`]: 20 dB
+//!   above their local floor), name them (mains, shaft, foreign), subtract them and mask
+//!   the orders within two bins of them;
+//! - measure each order's noise from the local floor ([`super::floor`]) where it stands
+//!   above the global one (coloured noise).
+//! What it cannot tell: a foreign line within half a bin of an order from the order's
+//! own line (only mains and shaft harmonics, named by frequency, mask such an order);
+//! a fundamental beyond twice the tolerance, or a defect too weak to make a
+//! significant comb (it is then measured at the kinematic BPFO); slip from a speed error
+//! (both move the fundamental alike).
 
 use serde::Serialize;
 
@@ -266,6 +286,10 @@ pub enum LineKind {
     Shaft,
     /// Any other strong narrow line.
     Foreign,
+    /// A line where the model puts one of its own (a sideband of the excitation at the
+    /// defect's or the shaft's frequency, an order's shaft sideband), reported only when
+    /// it masks an order.
+    Sideband,
 }
 
 impl LineKind {
@@ -276,6 +300,7 @@ impl LineKind {
             LineKind::Mains => "mains",
             LineKind::Shaft => "shaft",
             LineKind::Foreign => "foreign",
+            LineKind::Sideband => "sideband",
         }
     }
 }
@@ -622,11 +647,16 @@ impl OrderPlan {
                 let looks = (2.0 * span * base_hz * kt / df).max(1.0);
                 let threshold =
                     crate::numeric::gamma::chi2_isf(2.0 * used.len() as f64, 1e-3 / looks);
+                // A best comb on the edge of the doubled range is no located line: it
+                // may lie anywhere beyond.
+                let interior = (bf - lo) > 1.5 * step && (hi - bf) > 1.5 * step;
                 let outcome = if bv > threshold && bv - kin > COMB_IMPROVEMENT {
                     if (bf / base_hz - 1.0).abs() <= s {
                         SearchOutcome::Found
-                    } else {
+                    } else if interior {
                         SearchOutcome::Beyond
+                    } else {
+                        SearchOutcome::Kinematic
                     }
                 } else {
                     SearchOutcome::Kinematic
@@ -649,6 +679,13 @@ impl OrderPlan {
             }
         }
         let f0 = fundamental.hz;
+        // Beyond the search the orders are measured at the kinematic frequency, but the
+        // strong lines are the defect's at the comb's best: classified against it.
+        let f_lines = if fundamental.outcome == SearchOutcome::Beyond {
+            fundamental.best_hz
+        } else {
+            f0
+        };
         // The lines: the excitation's, and the strong ones that are neither an order of
         // f0 (within half a bin) nor a sideband of the excitation.
         let mut lines: Vec<ForeignLine> = Vec::new();
@@ -677,24 +714,36 @@ impl OrderPlan {
                 if f > top || known.iter().any(|&g| (f - g).abs() <= 2.0 * df) {
                     continue;
                 }
-                let k = (f / f0).round();
-                let on_order = k >= 1.0 && (f - k * f0).abs() <= 0.5 * df;
+                let k = (f / f_lines).round();
+                let on_order = k >= 1.0 && (f - k * f_lines).abs() <= 0.5 * df;
                 // The model's own lines besides the orders: the excitation's sidebands at
                 // the defect's orders and at the shaft's 1× and 2×, and the orders'
                 // shaft sidebands.
                 let near = |h: f64| (f - h).abs() <= 0.3 * df;
                 let sideband = known.iter().any(|&g| {
-                    let m = ((f - g) / f0).round();
-                    (m != 0.0 && m.abs() <= 12.0 && near(g + m * f0))
+                    let m = ((f - g) / f_lines).round();
+                    (m != 0.0 && m.abs() <= 12.0 && near(g + m * f_lines))
                         || [-2.0, -1.0, 1.0, 2.0].iter().any(|&n| near(g + n * sh))
                 }) || (k >= 1.0
-                    && [-2.0, -1.0, 1.0, 2.0]
-                        .iter()
-                        .any(|&n| near(k * f0 + n * sh) || near((k + 1.0) * f0 + n * sh)));
+                    && [-2.0, -1.0, 1.0, 2.0].iter().any(|&n| {
+                        near(k * f_lines + n * sh) || near((k + 1.0) * f_lines + n * sh)
+                    }));
                 let kind = named(f);
-                if (on_order || sideband) && kind == LineKind::Foreign {
+                if on_order && kind == LineKind::Foreign {
                     continue;
                 }
+                // A sideband is the model's own line (the library has it too), but one
+                // within two bins of a measured order cannot be told from a foreign line
+                // there: it masks the order (without a warning), and is not subtracted.
+                let kind = if sideband && kind == LineKind::Foreign {
+                    let near_order = k >= 1.0 && k <= k_max && (f - k * f_lines).abs() <= 2.0 * df;
+                    if !near_order {
+                        continue;
+                    }
+                    LineKind::Sideband
+                } else {
+                    kind
+                };
                 lines.push(ForeignLine {
                     frequency_hz: f,
                     amplitude: a,
@@ -704,9 +753,12 @@ impl OrderPlan {
             }
             // Subtract the lines that are not orders (one on an order cannot be: it is
             // only masked).
-            for l in lines.iter().filter(|l| l.kind != LineKind::Excitation) {
-                let k = (l.frequency_hz / f0).round();
-                if !(k >= 1.0 && (l.frequency_hz - k * f0).abs() <= 0.5 * df) {
+            for l in lines
+                .iter()
+                .filter(|l| !matches!(l.kind, LineKind::Excitation | LineKind::Sideband))
+            {
+                let k = (l.frequency_hz / f_lines).round();
+                if !(k >= 1.0 && (l.frequency_hz - k * f_lines).abs() <= 0.5 * df) {
                     self.subtract(cleaned, l.frequency_hz, fs);
                 }
             }

@@ -113,7 +113,7 @@ pub(super) fn report(m: &Measurement, op: &OperatingPoint, search: f64) -> LineR
             if !masked.contains(&k) {
                 masked.push(k);
             }
-            if l.kind != LineKind::Excitation {
+            if !matches!(l.kind, LineKind::Excitation | LineKind::Sideband) {
                 warnings.push(format!(
                     "order {k} of BPFO ({:.2} Hz) falls on a {} line at {:.2} Hz: not used",
                     f64::from(k) * f.hz,
@@ -157,8 +157,11 @@ pub(super) fn attach(e: &mut super::Estimate, reports: Vec<LineReport>) {
         }
     }
     if beyond {
+        // The orders were measured off the defect's lines: no size.
         e.no_match = true;
         e.match_quality = 0.0;
+        e.length_mm = super::Interval::NONE;
+        e.depth_mm = super::DepthInterval::NONE;
     }
     e.lines = Some(first);
 }

@@ -463,26 +463,6 @@ impl OrderModel {
         let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq[j] + c.v + c.model[j]);
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
         let d2_healthy = healthy.map_or(f64::INFINITY, node_d2);
-        if std::env::var("FD_DEBUG_Z").is_ok() {
-            if let Some(h) = healthy {
-                let z: Vec<String> = (0..n)
-                    .map(|j| {
-                        format!(
-                            "{}:{:.1}({:.2e}/{:.2e})",
-                            self.names[j].trim_start_matches("ord_bpfo_"),
-                            (yq[j] - h.y[j]).powi(2) / (vq[j] + h.v + h.model[j]),
-                            yq[j],
-                            vq[j].sqrt()
-                        )
-                    })
-                    .collect();
-                eprintln!(
-                    "DBG op {:?} chi2_h {d2_healthy:.1} {}",
-                    (op.speed_rad_s, op.excitation_hz),
-                    z.join(" ")
-                );
-            }
-        }
         // The RMS is the excitation's response, proportional to F0 (measured: `cargo
         // run --release --example order_force`, 175, 350 and 560 nm at 25, 50 and 80 N
         // healthy); the check compares it with the healthy entry's scaled to the force.
@@ -504,6 +484,7 @@ impl OrderModel {
         const DEPTH_STEPS: usize = 4;
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
         let mut points: Vec<SearchPoint> = Vec::new();
+        let (mut yi, mut vi): (Vec<f64>, Vec<f64>) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for &shape in shapes {
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
@@ -544,17 +525,43 @@ impl OrderModel {
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
-                    let mut chi2 = 0.0;
+                    // The interpolated components, then χ². The phase reference (order
+                    // 1's phase, measured with noise) rotates order k's line by k times
+                    // its error δ (variance s² = σ_1²/|X_1|², capped at 1 rad²): the
+                    // error k·δ·|Y_k| lies across Y_k, so Re gets k²s²·Im² and Im
+                    // k²s²·Re² of the hypothesis' line.
+                    yi.clear();
+                    vi.clear();
                     for j in 0..n {
-                        if !mask[j] {
-                            continue;
-                        }
                         let (mut yj, mut var) = (0.0, v + vq[j]);
                         for (c, &wc) in cs.iter().zip(&w) {
                             yj += wc * c.y[j];
                             var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
                         }
-                        let d = yq[j] - yj;
+                        yi.push(yj);
+                        vi.push(var);
+                    }
+                    let s2 = if yi[0] > 0.0 {
+                        (vq[0] / (yi[0] * yi[0])).min(1.0)
+                    } else {
+                        1.0
+                    };
+                    let mut chi2 = 0.0;
+                    for j in 0..n {
+                        if !mask[j] {
+                            continue;
+                        }
+                        let mut var = vi[j];
+                        if j > 0 {
+                            let partner = if j % 2 == 1 { j + 1 } else { j - 1 };
+                            let k = f64::from(self.order[j]);
+                            if let Some(&yp) = yi.get(partner) {
+                                if yp.is_finite() {
+                                    var += k * k * s2 * yp * yp;
+                                }
+                            }
+                        }
+                        let d = yq[j] - yi[j];
                         if d.is_finite() {
                             chi2 += d * d / var.max(f64::MIN_POSITIVE);
                         }
@@ -585,7 +592,31 @@ impl OrderModel {
         let best = points.iter().copied().min_by(|a, b| a.d2.total_cmp(&b.d2));
         let d2_least = points.iter().map(|p| p.d2).fold(f64::INFINITY, f64::min);
         let threshold = chi2_isf(nu as f64, config.false_alarm);
-        let defect = d2_healthy > threshold && best.is_some();
+        // Robust to one order: a defect changes many orders, a foreign line that sits
+        // on an order (within half a bin, where it cannot be told from the order's own
+        // line) one. The healthy entry must also be rejected without the order that
+        // departs most from it.
+        let robust = healthy.is_none_or(|h| {
+            let mut per: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
+            for j in 0..n {
+                if !mask[j] {
+                    continue;
+                }
+                let d = yq[j] - h.y[j];
+                if d.is_finite() {
+                    let e = per.entry(self.order[j]).or_insert((0.0, 0));
+                    e.0 += d * d / (vq[j] + h.v + h.model[j]).max(f64::MIN_POSITIVE);
+                    e.1 += 1;
+                }
+            }
+            match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
+                Some((worst, comps)) if nu > comps => {
+                    d2_healthy - worst > chi2_isf((nu - comps) as f64, config.false_alarm)
+                }
+                _ => true,
+            }
+        });
+        let defect = d2_healthy > threshold && robust && best.is_some();
         let d2_min = d2_least.min(d2_healthy);
         // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
         let weight = |d: f64| (-(d - d2_min) / 2.0).exp();

@@ -1,0 +1,284 @@
+//! Records as a machine gives them (issue 12): the speed off, slip, no excitation given or
+//! none at all, coloured noise, foreign lines, another nut position.
+//!
+//! Developed on `feeddiag eval` seeds 101–110 and the shipped example; the seeds here
+//! (9101–9104) were not used while developing. The larger runs of README.md use 9001+;
+//! the heavy test (`--features heavy`) runs the issue's acceptance figures at 100 + 100
+//! cases per nuisance.
+
+mod common;
+
+use common::feeddiag;
+use serde_json::Value;
+
+const LIB: &str = "signatures/liu2023/library.jsonl";
+const HALF_SINE: &str = "signatures/liu2023/examples/half-sine_4.3mm.mcap";
+
+fn json_of(args: &[&str]) -> Value {
+    let (code, out, err) = feeddiag(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{args:?}: {e}: {out}"))
+}
+
+fn diagnose(extra: &[&str]) -> Value {
+    let mut a = vec!["diagnose", HALF_SINE, "--library", LIB, "--json"];
+    a.extend_from_slice(extra);
+    json_of(&a)
+}
+
+/// The speed 2 % off (16.32 for 16 rad/s): the defect's fundamental is found in the
+/// record, the slip it implies reported, and the length right (issue 12's first row
+/// said 5.7 mm [4.3, 6.8]).
+#[test]
+fn speed_two_percent_off_is_measured_and_the_length_holds() {
+    let d = diagnose(&["--speed", "16.32"]);
+    assert_eq!(d["verdict"], "half-sine", "{d}");
+    let slip = d["slip_percent"].as_f64().unwrap();
+    // 16/16.32 − 1 = −1.96 % (the model's defect line itself sits 0.12 % below the
+    // kinematic BPFO: found at −2.08 %).
+    assert!((-2.2..=-1.85).contains(&slip), "{slip}");
+    let bpfo = d["bpfo_hz"].as_f64().unwrap();
+    // The kinematic BPFO at 16 rad/s (13 balls, d cos α / D of the NTN 7206): 14.126 Hz.
+    assert!((bpfo - 14.126).abs() < 0.03, "{bpfo}");
+    let implied = d["implied_speed_rad_s"].as_f64().unwrap();
+    assert!((implied - 16.0).abs() < 0.05, "{implied}");
+    let l = &d["length_mm"];
+    let (lo, hi) = (l["low"].as_f64().unwrap(), l["high"].as_f64().unwrap());
+    assert!(lo <= 4.3 && 4.3 <= hi, "{l}");
+    assert!((l["estimate"].as_f64().unwrap() - 4.3).abs() <= 0.5, "{l}");
+}
+
+/// The speed 5 % off: no confident answer — `no_match`, and a warning naming the speed
+/// given and the one the lines imply (issue 12 said 9.5 mm).
+#[test]
+fn speed_five_percent_off_is_refused_with_a_warning() {
+    for speed in ["16.8", "15.2"] {
+        let d = diagnose(&["--speed", speed]);
+        assert_eq!(d["verdict"], "no_match", "{speed}: {d}");
+        assert_eq!(d["no_match"], true);
+        let w: Vec<&str> = d["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|w| w.as_str())
+            .collect();
+        let beyond = w
+            .iter()
+            .find(|w| w.contains("beyond the ±3 % searched"))
+            .unwrap_or_else(|| panic!("{speed}: {w:?}"));
+        assert!(beyond.contains(&format!("{speed}00 rad/s")), "{beyond}");
+        // The lines imply the record's own 16 rad/s (15.98: the model's line sits
+        // 0.12 % below the kinematic BPFO).
+        assert!(
+            beyond.contains("imply 15.98") || beyond.contains("imply 16.0"),
+            "{beyond}"
+        );
+        assert_eq!(d["length_mm"]["high"], 0.0, "no size: {d}");
+        // No order is called foreign: they are the defect's, at the comb's best.
+        assert!(!w.iter().any(|w| w.contains("foreign line")), "{w:?}");
+    }
+}
+
+/// Without --freq and --force (a CSV without metadata): the excitation is found in the
+/// record (120 Hz), and the length is the one found with them.
+#[test]
+fn excitation_found_when_not_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.csv");
+    let (code, _, err) = feeddiag(&["convert", HALF_SINE, full.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    // Only the samples and the rate: no speed, no excitation.
+    let text = std::fs::read_to_string(&full).unwrap();
+    let bare: String = text
+        .lines()
+        .filter(|l| !l.starts_with('#') || l.contains("sample_rate_hz"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let csv = dir.path().join("bare.csv");
+    std::fs::write(&csv, bare).unwrap();
+    let csv = csv.to_str().unwrap();
+    let d = json_of(&["diagnose", csv, "--library", LIB, "--speed", "16", "--json"]);
+    assert_eq!(d["verdict"], "half-sine", "{d}");
+    let e = &d["excitation"];
+    assert_eq!(e["found"], true, "{e}");
+    let f = e["frequency_hz"].as_f64().unwrap();
+    assert!((f - 120.0).abs() < 0.01, "{f}");
+    let l = &d["length_mm"];
+    let (lo, hi) = (l["low"].as_f64().unwrap(), l["high"].as_f64().unwrap());
+    assert!(lo <= 4.3 && 4.3 <= hi, "{l}");
+}
+
+/// F0 = 0 (a machine traversing idle, no excitation at all): found absent, and the
+/// defect sized as with the excitation (the order lines do not depend on F0:
+/// `cargo run --release --example order_force`); a healthy record stays healthy.
+#[test]
+fn no_excitation_at_all() {
+    use feeddiag::diagnose::matcher::{Matcher, OperatingPoint};
+    use feeddiag::library::{DefectNode, DefectShape, Grid, SignatureLibrary};
+    use feeddiag::simulate::{simulate, Quantity};
+    let library = SignatureLibrary::load(std::path::Path::new(LIB)).unwrap();
+    let grid = Grid::load(std::path::Path::new("signatures/liu2023/grid.toml")).unwrap();
+    let mut matcher = Matcher::new(&library).unwrap();
+    let op = OperatingPoint {
+        speed_rad_s: 14.5,
+        excitation_hz: f64::NAN,
+        force_n: f64::NAN,
+        quantity: Quantity::Displacement,
+    };
+    for (shape, length, seed) in [
+        (DefectShape::Triangle, 6.3, 9104),
+        (DefectShape::None, 0.0, 9105),
+    ] {
+        let node = DefectNode {
+            shape,
+            depth_mm: if shape == DefectShape::None {
+                0.0
+            } else {
+                0.05
+            },
+            length_mm: length,
+            width_mm: if shape == DefectShape::None { 0.0 } else { 3.0 },
+        };
+        let problem = grid.problem(&node, 14.5, 120.0, 0.0);
+        let traj = simulate(&problem, &grid.simulation_spec()).unwrap();
+        let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
+        // The noise of a sensor: 1 nm RMS (the record itself is 20–80 nm RMS).
+        let mut g = feeddiag::noise::Gaussian::new(seed);
+        for x in rec.samples.iter_mut() {
+            *x += 1e-9 * g.sample();
+        }
+        let e = matcher.estimate_record_at(&rec, &op).unwrap();
+        let lines = e.lines.as_ref().unwrap();
+        assert_eq!(lines.excitation_hz, None, "{lines:?}");
+        if shape == DefectShape::None {
+            assert!(!e.defect, "{e:?}");
+        } else {
+            assert!(e.defect && !e.no_match, "{e:?}");
+            assert!(
+                e.length_mm.low <= length && length <= e.length_mm.high,
+                "{:?}",
+                e.length_mm
+            );
+        }
+    }
+}
+
+fn eval(extra: &[&str], cases: &str, seed: &str) -> Value {
+    let mut a = vec![
+        "eval",
+        "--library",
+        LIB,
+        "--cases",
+        cases,
+        "--healthy",
+        cases,
+        "--seed",
+        seed,
+        "--json",
+    ];
+    a.extend_from_slice(extra);
+    json_of(&a)
+}
+
+fn check(r: &Value, what: &str, coverage: f64, false_alarms: f64) {
+    let f = |k: &str| {
+        r[k].as_f64()
+            .unwrap_or_else(|| panic!("{what}: {k}: {}", r[k]))
+    };
+    assert_eq!(f("detection_rate"), 1.0, "{what}");
+    assert!(
+        f("false_alarm_rate") <= false_alarms,
+        "{what}: {}",
+        r["false_alarm_rate"]
+    );
+    let l = &r["length_error_mm"];
+    assert!(l["median"].as_f64().unwrap() <= 0.5, "{what}: {l}");
+    assert!(l["p90"].as_f64().unwrap() <= 1.0, "{what}: {l}");
+    assert!(
+        f("length_coverage") >= coverage,
+        "{what}: {}",
+        r["length_coverage"]
+    );
+}
+
+/// Every nuisance at once (speed ±2 %, pink noise with two foreign tones, F0 uniform in
+/// 0–80 N, nut position 0.1–0.7 m), 30 + 30 cases: every defect ≥ 5 µm detected, at
+/// most one false alarm in 30 (a smoke test: the README's 200 + 200 runs give the
+/// measured rate), the length to the issue's figures (coverage at least 75 % here).
+#[test]
+fn all_nuisances_at_once() {
+    let r = eval(
+        &[
+            "--speed-error",
+            "2",
+            "--noise",
+            "pink",
+            "--tones",
+            "2",
+            "--force-range",
+            "0:80",
+            "--nut-position",
+            "0.1:0.7",
+        ],
+        "30",
+        "9101",
+    );
+    check(&r, "all at once", 0.75, 1.0 / 30.0 + 1e-9);
+}
+
+/// The speed 5 % off in eval: no confident wrong answer.
+#[test]
+fn eval_speed_five_percent_off_gives_no_confident_wrong_answer() {
+    let r = eval(&["--speed-error", "5:5"], "20", "9102");
+    assert_eq!(r["confident_wrong"], 0, "{}", r["confident_wrong"]);
+    // Every defect case warned (its lines lie beyond the search).
+    let cases = r["cases"].as_array().unwrap();
+    let defects: Vec<&Value> = cases
+        .iter()
+        .filter(|c| c["case"]["shape"] != "none")
+        .collect();
+    let warned = defects
+        .iter()
+        .filter(|c| !c["warnings"].as_array().unwrap().is_empty())
+        .count();
+    assert!(
+        warned as f64 >= 0.9 * defects.len() as f64,
+        "{warned} of {}",
+        defects.len()
+    );
+}
+
+/// The nuisance flags refuse what they cannot mean, naming the flag.
+#[test]
+fn nuisance_flags_refuse_bad_values() {
+    for (flag, v) in [
+        ("--speed-error", "60"),
+        ("--speed-error", "3:1"),
+        ("--force-range", "-1:5"),
+        ("--force-range", "10"),
+        ("--nut-position", "0:0.5"),
+        ("--nut-position", "a:b"),
+    ] {
+        let arg = format!("{flag}={v}");
+        let (code, out, err) = feeddiag(&["eval", "--library", LIB, "--cases", "1", &arg]);
+        assert_eq!(code, 2, "{flag} {v}: {err}");
+        assert!(out.is_empty(), "{out}");
+        assert!(err.contains(flag), "{flag} {v}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+/// The acceptance figures of issue 12, per nuisance, 100 + 100 cases each.
+#[cfg(feature = "heavy")]
+#[test]
+fn acceptance_figures_per_nuisance() {
+    for (what, extra) in [
+        ("speed ±2 %", vec!["--speed-error", "2"]),
+        ("pink + 2 tones", vec!["--noise", "pink", "--tones", "2"]),
+        ("force 0–80 N", vec!["--force-range", "0:80"]),
+        ("nut 0.1–0.7 m", vec!["--nut-position", "0.1:0.7"]),
+    ] {
+        let r = eval(&extra, "100", "9103");
+        check(&r, what, 0.9, 0.0);
+    }
+}
