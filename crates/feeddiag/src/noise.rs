@@ -113,7 +113,7 @@ pub fn add_coloured_noise(samples: &mut [f64], snr_db: f64, seed: u64, colour: N
     for (k, c) in spec.iter_mut().enumerate().skip(1) {
         *c *= (k as f64).powf(-alpha / 2.0);
     }
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         // The Nyquist bin of an even length is real.
         let last = spec.len() - 1;
         spec[last].im = 0.0;

@@ -19,8 +19,8 @@
 //! so that with none of them set every case is exactly what it was without them:
 //! - `speed_error_pct = [lo, hi]`: the speed *reported* to the matcher is the simulated
 //!   one times `1 ± e/100`, `e` uniform in `[lo, hi]` with a random sign (`[0, p]`:
-//!   uniform in ±p %). The simulated speed is drawn from the grid's range shrunk by
-//!   `hi` % at each end, so that the reported one stays inside it;
+//!   uniform in ±p %). The simulated speed is drawn from the grid's range `[s0, s1]`
+//!   shrunk to `[s0/(1 − hi), s1/(1 + hi)]`, so that the reported one stays inside it;
 //! - `noise`: white, pink or brown measurement noise, its total variance at `snr_db`
 //!   ([`crate::noise::add_coloured_noise`]);
 //! - `tones`: that many foreign sinusoids, frequency uniform in 5–500 Hz, amplitude
@@ -408,8 +408,8 @@ impl Evaluation {
             OperatingDraw::Random => {
                 let (s0, s1) = range(&g.speeds_rad_s);
                 // Room for the reported speed's error inside the grid.
-                let (s0, s1) = if s1 * (1.0 - p) > s0 * (1.0 + p) {
-                    (s0 * (1.0 + p), s1 * (1.0 - p))
+                let (s0, s1) = if s1 / (1.0 + p) > s0 / (1.0 - p) {
+                    (s0 / (1.0 - p), s1 / (1.0 + p))
                 } else {
                     (s0, s1)
                 };
@@ -431,7 +431,9 @@ impl Evaluation {
         let e = (e0 + (e1 - e0) * q.uniform()) / 100.0;
         let sign = if q.uniform() < 0.5 { -1.0 } else { 1.0 };
         let reported_speed_rad_s = if e1 > 0.0 {
-            speed_rad_s * (1.0 + sign * e)
+            // Inside the grid (the draw above leaves room; rounding may not).
+            let (s0, s1) = range(&g.speeds_rad_s);
+            (speed_rad_s * (1.0 + sign * e)).clamp(s0, s1)
         } else {
             speed_rad_s
         };

@@ -52,6 +52,7 @@
 //!   the orders within two bins of them;
 //! - measure each order's noise from the local floor ([`super::floor`]) where it stands
 //!   above the global one (coloured noise).
+//!
 //! What it cannot tell: a foreign line within half a bin of an order from the order's
 //! own line (only mains and shaft harmonics, named by frequency, mask such an order);
 //! a fundamental beyond twice the tolerance, or a defect too weak to make a
@@ -457,7 +458,7 @@ impl OrderPlan {
     ///
     /// # Errors
     /// [`SignalError`] for another length than planned.
-    #[allow(clippy::too_many_lines)]
+    #[allow(clippy::too_many_lines, clippy::too_many_arguments)]
     pub fn measure(
         &mut self,
         x: &[f64],
@@ -959,11 +960,9 @@ mod tests {
             }
         }
         eprintln!("local {z:?}\nglobal {zg:?}");
-        for k in 0..8 {
-            if k == 7 {
-                continue; // 8 × 14.1 = 112.8 Hz: 7 bins from the excitation.
-            }
-            assert!((0.6..1.6).contains(&z[k]), "order {}: {}", k + 1, z[k]);
+        // Order 8 (8 × 14.1 = 112.8 Hz) lies 7 bins from the excitation: not held to it.
+        for (k, zk) in z.iter().enumerate().take(7) {
+            assert!((0.6..1.6).contains(zk), "order {}: {zk}", k + 1);
         }
         assert!(zg[0] > 5.0, "{zg:?}");
     }

@@ -92,7 +92,18 @@
 //! This module holds the types, the operating-point handling and the streaming face
 //! ([`WindowEstimator`]); `grid` the library's classes and axes and the bracketing of an
 //! operating point; `orders` the order-line likelihood and the running sums of a
-//! stream; `generic` the generic feature distance.
+//! stream; `generic` the generic feature distance; [`lines`] what a record's order lines
+//! were measured at (the defect's fundamental found in the record, the excitation found
+//! or absent, foreign lines, the per-order noise floor: issue 12).
+//!
+//! # Operating point of a record (issue 12)
+//! The record's order lines are measured at the fundamental found within ±3 % of the
+//! kinematic BPFO, and the library is interpolated at the speed it implies
+//! ([`lines`]). The force is not interpolated on: the order lines do not depend on F0
+//! (measured, `examples/order_force.rs`), so any F0 ≥ 0, or an unknown one, is matched
+//! at the library's force node; the RMS level check scales with F0 and is skipped below
+//! half the node's force. An unknown excitation (NaN) is the line found in the record,
+//! or none (F0 = 0, matched at the excitation node that masks the fewest orders).
 
 use std::sync::Arc;
 

@@ -532,8 +532,8 @@ impl OrderModel {
                     // k²s²·Re² of the hypothesis' line.
                     yi.clear();
                     vi.clear();
-                    for j in 0..n {
-                        let (mut yj, mut var) = (0.0, v + vq[j]);
+                    for (j, &vqj) in vq.iter().enumerate().take(n) {
+                        let (mut yj, mut var) = (0.0, v + vqj);
                         for (c, &wc) in cs.iter().zip(&w) {
                             yj += wc * c.y[j];
                             var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
