@@ -8,6 +8,7 @@ pub mod bands;
 pub mod envelope_orders;
 mod error;
 pub mod extractor;
+pub mod floor;
 pub mod orders;
 pub mod series;
 pub mod source;

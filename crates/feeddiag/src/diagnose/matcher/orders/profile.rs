@@ -77,7 +77,7 @@ impl OrderModel {
         op: &OperatingPoint,
     ) -> Result<MatchDetail, MatchError> {
         let (yq, vq) = (query.y, query.noise_var);
-        let [bs, be, bf] = grid.brackets(op)?;
+        let [bs, be, bf] = grid.brackets_orders(op)?;
         let n = self.len();
         let bpfo = self
             .bearing
@@ -88,7 +88,8 @@ impl OrderModel {
             .map(|j| {
                 let f = f64::from(self.order[j]) * bpfo;
                 yq[j].is_finite()
-                    && (!self.raw_block[self.block[j]]
+                    && (!op.excitation_hz.is_finite()
+                        || !self.raw_block[self.block[j]]
                         || (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df))
             })
             .collect();
@@ -173,27 +174,10 @@ impl OrderModel {
                     let cs = [c00, c10, c01, c11];
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
-                    let mut chi2 = 0.0;
-                    let mut ys = vec![0.0; n];
-                    let mut vs = vec![0.0; n];
-                    for j in 0..n {
-                        let mut yj = 0.0;
-                        let mut var =
-                            vq[j] + cs.iter().zip(&w).map(|(c, w)| w * c.v[j]).sum::<f64>();
-                        for (c, &wc) in cs.iter().zip(&w) {
-                            yj += wc * c.y[j];
-                            var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
-                        }
-                        ys[j] = yj;
-                        vs[j] = var;
-                        if !mask[j] {
-                            continue;
-                        }
-                        let d = yq[j] - yj;
-                        if d.is_finite() {
-                            chi2 += d * d / var.max(f64::MIN_POSITIVE);
-                        }
-                    }
+                    let mut ys = Vec::with_capacity(n);
+                    let mut vs = Vec::with_capacity(n);
+                    let chi2 =
+                        self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut ys, &mut vs));
                     best_here = best_here.min(chi2);
                     if chi2 < least.0 {
                         let depth_mm = if nd > 1 {
