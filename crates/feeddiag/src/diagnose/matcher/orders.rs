@@ -75,7 +75,7 @@ impl RunningSums {
             let b = om.block[j];
             let k = om.order[j] as usize;
             let s = noise
-                .filter(|_| om.raw_block[b])
+                .filter(|_| om.raw_block[b] && om.power[j] == 0)
                 .and_then(|n| n.get(k.wrapping_sub(1)).copied())
                 .filter(|s| s.is_finite())
                 .unwrap_or(block_noise[b]);
@@ -368,6 +368,11 @@ impl OrderModel {
                 } else {
                     1.0
                 };
+                continue;
+            }
+            // Only the raw displacement orders (where it was measured: tests/field.rs);
+            // the integrated and squared-envelope blocks keep their noise alone.
+            if !(self.raw_block[self.block[j]] && self.power[j] == 0) {
                 continue;
             }
             let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
