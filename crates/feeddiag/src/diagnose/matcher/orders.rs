@@ -346,8 +346,8 @@ impl OrderModel {
         let n = self.len();
         yi.clear();
         vi.clear();
-        for j in 0..n {
-            let (mut yj, mut var) = (0.0, vq[j]);
+        for (j, &vqj) in vq.iter().enumerate().take(n) {
+            let (mut yj, mut var) = (0.0, vqj);
             for (c, &wc) in cs.iter().zip(w) {
                 yj += wc * c.y[j];
                 var += wc * (c.v[j] + c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
