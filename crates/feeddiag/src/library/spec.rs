@@ -917,6 +917,7 @@ impl Grid {
                 .ses_band_hz
                 .map(|[lo, hi]| crate::signal::Band::new(lo, hi)),
             excitation_line: f.excitation_line,
+            order_measure: Default::default(),
         }
     }
 

@@ -106,13 +106,26 @@
 //! This module holds the types, the operating-point handling and the streaming face
 //! ([`WindowEstimator`]); `grid` the library's classes and axes and the bracketing of an
 //! operating point; `orders` the order-line likelihood and the running sums of a
-//! stream; `generic` the generic feature distance.
+//! stream; `generic` the generic feature distance; [`lines`] what a record's order lines
+//! were measured at (the defect's fundamental found in the record, the excitation found
+//! or absent, foreign lines, the per-order noise floor: issue 12).
+//!
+//! # Operating point of a record (issue 12)
+//! The record's order lines are measured at the fundamental found within ±3 % of the
+//! kinematic BPFO, and the library is interpolated at the speed it implies
+//! ([`lines`]). The force is not interpolated on: the order lines do not depend on F0
+//! (measured, `examples/order_force.rs`), so any F0 ≥ 0, or an unknown one, is matched
+//! at the library's force node; the RMS level check scales with F0 and is skipped below
+//! half the node's force. An unknown excitation (NaN) is the line found in the record,
+//! or none (F0 = 0, matched at the excitation node that masks the fewest orders).
 
 use std::sync::Arc;
 
 use serde::Serialize;
 
 use super::stream::{WindowEstimate, WindowEstimator};
+use crate::features::extractor::OrderMeasureConfig;
+use crate::features::orders::Measurement;
 use crate::features::{
     FeatureConfig, FeatureError, FeatureExtractor, FeatureSchema, FeatureVector,
 };
@@ -189,6 +202,10 @@ pub struct MatcherConfig {
     /// divided by `(2π k f)` or `(2π k f)²` (integrated to displacement in the frequency
     /// domain), with their noise, before they are matched.
     pub integrate: bool,
+    /// Order-line model: how a record's order lines are measured (the fundamental
+    /// searched within ±`search`, foreign lines masked, local noise floor; [`lines`]).
+    /// The library's entries are always measured at the kinematic BPFO.
+    pub measure: OrderMeasureConfig,
 }
 
 /// The blocks of order-line components the matcher compares.
@@ -227,6 +244,12 @@ impl Default for MatcherConfig {
             level_tolerance: 2.0,
             components: Components::All,
             integrate: true,
+            measure: OrderMeasureConfig {
+                search: lines::SEARCH,
+                foreign_lines: true,
+                local_noise: true,
+                find_excitation: None,
+            },
         }
     }
 }
@@ -363,6 +386,11 @@ pub struct Estimate {
     pub nearest: Vec<Neighbour>,
     /// The order-line model's test statistics (`None` for the generic feature distance).
     pub statistic: Option<OrderStatistic>,
+    /// What the record's order lines were measured at: the defect's fundamental (BPFO)
+    /// found in it, the slip and speed it implies, the excitation, the lines that are
+    /// not the defect's, and the warnings they raise (`None` for the generic feature
+    /// distance, or when the lines were measured at the kinematic BPFO unsearched).
+    pub lines: Option<LineReport>,
 }
 
 /// The goodness-of-fit statistics of the order-line model.
@@ -415,7 +443,10 @@ impl WindowEstimate for Estimate {
 
 mod generic;
 mod grid;
+pub mod lines;
 mod orders;
+
+pub use lines::LineReport;
 
 use generic::GenericModel;
 use grid::Grid;
@@ -447,6 +478,8 @@ pub struct Matcher {
     /// The resampler from the last record rate to the library's, kept between windows.
     resampler: Option<ResamplePlan>,
     resampled: Vec<f64>,
+    /// What the last window's order lines were measured at.
+    last_lines: Option<LineReport>,
 }
 
 /// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
@@ -514,6 +547,16 @@ impl Matcher {
         let grid = Grid::new(library);
         let generic = GenericModel::new(library, &grid)?;
         let orders = OrderModel::new(library, &grid, &config);
+        // A record's order lines are measured as the configuration says; the library's
+        // entries were at the kinematic BPFO.
+        let mut feature_config = library.feature_config().clone();
+        if orders.is_some() {
+            let mut m = config.measure;
+            if let (Some(lo), Some(hi)) = (grid.excitations.first(), grid.excitations.last()) {
+                m.find_excitation = Some([*lo, *hi]);
+            }
+            feature_config.order_measure = m;
+        }
         Ok(Matcher {
             config,
             schema: Arc::clone(library.schema()),
@@ -524,7 +567,7 @@ impl Matcher {
             sample_rate_hz: header.sample_rate_hz,
             window_samples: header.window_samples,
             extractor: Extractor::new(
-                library.feature_config().clone(),
+                feature_config,
                 header.sample_rate_hz,
                 header.window_samples,
                 header.quantity.units(),
@@ -534,6 +577,7 @@ impl Matcher {
             record_rate_hz: None,
             resampler: None,
             resampled: Vec::new(),
+            last_lines: None,
         })
     }
 
@@ -604,7 +648,17 @@ impl Matcher {
                 library: self.quantity,
             });
         }
-        self.grid.brackets(op)?;
+        if self.orders.is_some() {
+            // The order-line model does not interpolate on the force, and an unknown
+            // excitation (NaN) is looked for in each window.
+            let mut o = *op;
+            if o.excitation_hz.is_nan() {
+                o.excitation_hz = self.grid.excitations[self.grid.excitations.len() / 2];
+            }
+            self.grid.brackets_orders(&o)?;
+        } else {
+            self.grid.brackets(op)?;
+        }
         Ok(())
     }
 
@@ -632,16 +686,35 @@ impl Matcher {
         windows: &[FeatureVector],
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
+        let measured: Vec<(&FeatureVector, Option<&Measurement>)> =
+            windows.iter().map(|w| (w, None)).collect();
+        self.estimate_measured(&measured, op)
+    }
+
+    /// As [`Matcher::estimate_features_mean`], with what the extractor measured of each
+    /// window's order lines ([`lines`]): the fundamental found, the per-order noise, the
+    /// lines that are not the defect's. The library is interpolated at the speed the
+    /// fundamental implies; a fundamental beyond the search range gives `no_match`.
+    fn estimate_measured(
+        &self,
+        windows: &[(&FeatureVector, Option<&Measurement>)],
+        op: &OperatingPoint,
+    ) -> Result<Estimate, MatchError> {
         if windows.is_empty() {
             return Err(MatchError::Library("no window to match".into()));
         }
         if let Some(om) = &self.orders {
             self.check_operating_point(op)?;
+            let reports: Vec<LineReport> = windows
+                .iter()
+                .filter_map(|(_, m)| m.map(|m| lines::report(m, op, self.config.measure.search)))
+                .collect();
+            let op_m = self.measured_op(op, &reports);
             // The mean of the windows' components; its noise variance is the mean of
             // theirs over the number of windows.
-            let mut sums = RunningSums::new(om.len(), *op);
-            for w in windows {
-                sums.add(om, w);
+            let mut sums = RunningSums::new(om.len(), op_m);
+            for (w, m) in windows {
+                sums.add(om, w, m.map(|m| &m.noise[..]));
             }
             let (y, v, rms) = sums.mean();
             let vq: Vec<f64> = v.iter().map(|v| v / windows.len() as f64).collect();
@@ -655,8 +728,12 @@ impl Matcher {
                 noise_var: &vq,
                 rms,
             };
-            return om.estimate(&self.grid, &self.config, &query, op);
+            let mut e = om.estimate(&self.grid, &self.config, &query, &op_m)?;
+            lines::attach(&mut e, reports);
+            return Ok(e);
         }
+        let windows: Vec<FeatureVector> = windows.iter().map(|(w, _)| (*w).clone()).collect();
+        let windows = &windows[..];
         self.check_operating_point(op)?;
         self.generic
             .estimate_mean(&self.grid, &self.config, &self.schema, windows, op)
@@ -680,9 +757,11 @@ impl Matcher {
             return Err(MatchError::Library("no window to match".into()));
         }
         self.check_operating_point(op)?;
+        // The operating point of the estimate (an unknown excitation's node as there).
+        let op = &self.measured_op(op, &[]);
         let mut sums = RunningSums::new(om.len(), *op);
         for w in windows {
-            sums.add(om, w);
+            sums.add(om, w, None);
         }
         let (y, v, rms) = sums.mean();
         let vq: Vec<f64> = v.iter().map(|v| v / windows.len() as f64).collect();
@@ -722,8 +801,8 @@ impl Matcher {
         record: &Record,
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
-        let v = self.window_features(record, op)?;
-        self.estimate_features(&v, op)
+        let (v, m) = self.window_features(record, op)?;
+        self.estimate_measured(&[(&v, m.as_ref())], op)
     }
 
     /// Extract the features of several library-sized windows of one record and match
@@ -740,14 +819,49 @@ impl Matcher {
         for w in windows {
             features.push(self.window_features(w, op)?);
         }
-        self.estimate_features_mean(&features, op)
+        let measured: Vec<(&FeatureVector, Option<&Measurement>)> =
+            features.iter().map(|(v, m)| (v, m.as_ref())).collect();
+        self.estimate_measured(&measured, op)
+    }
+
+    /// The operating point the library is interpolated at: the speed the measured
+    /// fundamental implies (the mean over the windows; kept inside the grid), and the
+    /// excitation found when none was given.
+    fn measured_op(&self, op: &OperatingPoint, reports: &[LineReport]) -> OperatingPoint {
+        let mut m = *op;
+        if m.excitation_hz.is_nan() {
+            let ex = &self.grid.excitations;
+            let found = reports.iter().find_map(|r| r.excitation_hz);
+            m.excitation_hz = match (found, ex.first(), ex.last()) {
+                (Some(f), Some(&lo), Some(&hi)) => f.clamp(lo, hi),
+                // None: F0 = 0, and the node whose harmonics mask the fewest orders
+                // (the order lines do not depend on the excitation when there is none).
+                _ => {
+                    if found.is_none() && !reports.is_empty() {
+                        m.force_n = 0.0;
+                    }
+                    self.quietest_excitation(op, reports)
+                }
+            };
+        }
+        if reports.is_empty() {
+            return m;
+        }
+        let speed =
+            reports.iter().map(|r| r.implied_speed_rad_s).sum::<f64>() / reports.len() as f64;
+        if let (Some(&lo), Some(&hi)) = (self.grid.speeds.first(), self.grid.speeds.last()) {
+            if speed.is_finite() {
+                m.speed_rad_s = speed.clamp(lo, hi);
+            }
+        }
+        m
     }
 
     fn window_features(
         &mut self,
         record: &Record,
         op: &OperatingPoint,
-    ) -> Result<FeatureVector, MatchError> {
+    ) -> Result<(FeatureVector, Option<Measurement>), MatchError> {
         let rate = record.meta.sample_rate_hz;
         let same_rate = (rate - self.sample_rate_hz).abs() <= 1e-9 * self.sample_rate_hz;
         let window_error = || MatchError::Window {
@@ -784,12 +898,23 @@ impl Matcher {
             r.meta.sample_rate_hz = self.sample_rate_hz;
         }
         r.meta.shaft_speed_hz = Some(op.speed_rad_s / (2.0 * std::f64::consts::PI));
-        // The excitation's lines are removed before the order lines are measured.
-        r.meta.excitation = Some(crate::record::Excitation {
-            frequency_hz: op.excitation_hz,
-            force_n: op.force_n,
-        });
-        Ok(self.extractor.inner.extract(&r)?)
+        // The excitation's lines are removed before the order lines are measured (an
+        // unknown excitation, NaN, is looked for).
+        r.meta.excitation = op
+            .excitation_hz
+            .is_finite()
+            .then_some(crate::record::Excitation {
+                frequency_hz: op.excitation_hz,
+                force_n: op.force_n,
+            });
+        let v = self.extractor.inner.extract(&r)?;
+        let m = self
+            .extractor
+            .inner
+            .last_analysis()
+            .order_measurement
+            .clone();
+        Ok((v, m))
     }
 
     /// Match one window at the operating point of [`Matcher::at`], or else of the
@@ -814,16 +939,55 @@ impl Matcher {
             })
     }
 
+    /// The excitation node whose first three harmonics come within two bins of the
+    /// fewest orders of the (measured) BPFO.
+    fn quietest_excitation(&self, op: &OperatingPoint, reports: &[LineReport]) -> f64 {
+        let ex = &self.grid.excitations;
+        let Some(om) = &self.orders else {
+            return ex[ex.len() / 2];
+        };
+        let bpfo = reports
+            .first()
+            .map_or_else(|| om.bpfo(op.speed_rad_s), |r| r.bpfo_hz);
+        let df = om.bin_hz();
+        let masked = |e: f64| {
+            (1..=om.max_order())
+                .filter(|&k| {
+                    let f = f64::from(k) * bpfo;
+                    (1..=3).any(|m| (f - f64::from(m) * e).abs() <= 2.0 * df)
+                })
+                .count()
+        };
+        // Ties: the middle node first.
+        let mid = ex.len() / 2;
+        let mut order: Vec<usize> = (0..ex.len()).collect();
+        order.sort_by_key(|&i| (i as isize - mid as isize).unsigned_abs());
+        order
+            .into_iter()
+            .min_by_key(|&i| masked(ex[i]))
+            .map_or(ex[mid], |i| ex[i])
+    }
+
     /// Add a window's features to the running sums of [`WindowEstimator::combined`].
-    fn accumulate(&mut self, features: &FeatureVector, op: OperatingPoint) {
+    fn accumulate(
+        &mut self,
+        features: &FeatureVector,
+        m: Option<&Measurement>,
+        op: OperatingPoint,
+    ) {
         let Some(om) = &self.orders else {
             return;
         };
+        let report = m.map(|m| lines::report(m, &op, self.config.measure.search));
+        let op = self.measured_op(&op, report.as_slice());
         let r = self
             .running
             .get_or_insert_with(|| RunningSums::new(om.len(), op));
-        r.add(om, features);
+        r.add(om, features, m.map(|m| &m.noise[..]));
         r.op = op;
+        if let Some(rep) = report {
+            self.last_lines = Some(rep);
+        }
     }
 }
 
@@ -835,9 +999,9 @@ impl WindowEstimator for Matcher {
     /// [`WindowEstimator::combined`].
     fn estimate(&mut self, window: &Record) -> Result<Estimate, MatchError> {
         let op = self.operating_point_of(window)?;
-        let features = self.window_features(window, &op)?;
-        let estimate = self.estimate_features(&features, &op)?;
-        self.accumulate(&features, op);
+        let (features, m) = self.window_features(window, &op)?;
+        let estimate = self.estimate_measured(&[(&features, m.as_ref())], &op)?;
+        self.accumulate(&features, m.as_ref(), op);
         Ok(estimate)
     }
 
@@ -860,7 +1024,10 @@ impl WindowEstimator for Matcher {
             noise_var: &vq,
             rms,
         };
-        om.estimate(&self.grid, &self.config, &query, &r.op).ok()
+        let mut e = om.estimate(&self.grid, &self.config, &query, &r.op).ok()?;
+        // The lines of the last window.
+        lines::attach(&mut e, self.last_lines.iter().cloned().collect());
+        Some(e)
     }
 
     /// A window without a usable signal (a dead or clipped sensor) is not matched, nor
@@ -884,6 +1051,7 @@ impl WindowEstimator for Matcher {
             band_size: 0,
             nearest: Vec::new(),
             statistic: None,
+            lines: None,
         })
     }
 

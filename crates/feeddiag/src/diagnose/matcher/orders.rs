@@ -32,6 +32,7 @@ pub(super) struct Query<'a> {
 pub(super) struct RunningSums {
     y: Vec<f64>,
     count: Vec<usize>,
+    /// Per component: the sum of the windows' noise variances.
     v: Vec<f64>,
     rms2: f64,
     pub(super) windows: usize,
@@ -51,8 +52,10 @@ impl RunningSums {
     }
 
     /// Add one window's features (components scaled as the model's, at the sums'
-    /// operating point).
-    pub(super) fn add(&mut self, om: &OrderModel, features: &FeatureVector) {
+    /// operating point); `noise`: the noise `σ_c` of each order's raw-spectrum line
+    /// (orders 1, 2, ...: the local floor of [`crate::features::orders`]), else the
+    /// features' block noise (`ord_bpfo_noise`, `ses_bpfo_noise`) for every one.
+    pub(super) fn add(&mut self, om: &OrderModel, features: &FeatureVector, noise: Option<&[f64]>) {
         let scale = om.scales(self.op.speed_rad_s);
         for (j, x) in order_components(&om.names, features)
             .into_iter()
@@ -63,13 +66,20 @@ impl RunningSums {
                 self.count[j] += 1;
             }
         }
-        let noise: Vec<f64> = om
+        let block_noise: Vec<f64> = om
             .noise_names
             .iter()
-            .map(|n| features.get(n).unwrap_or(f64::NAN).powi(2))
+            .map(|n| features.get(n).unwrap_or(f64::NAN))
             .collect();
         for (j, v) in self.v.iter_mut().enumerate() {
-            *v += noise[om.block[j]] * (scale[j] * scale[j]);
+            let b = om.block[j];
+            let k = om.order[j] as usize;
+            let s = noise
+                .filter(|_| om.raw_block[b] && om.power[j] == 0)
+                .and_then(|n| n.get(k.wrapping_sub(1)).copied())
+                .filter(|s| s.is_finite())
+                .unwrap_or(block_noise[b]);
+            *v += (s * s) * (scale[j] * scale[j]);
         }
         self.rms2 += features.get(om.level_name).unwrap_or(f64::NAN).powi(2);
         self.windows += 1;
@@ -113,9 +123,6 @@ pub(super) struct OrderModel {
     /// Power `p` of the integration of each component: the raw orders of a velocity
     /// (1) or acceleration (2) library divided by `(2π k f)^p`; 0 otherwise.
     power: Vec<i32>,
-    /// Every component shares one noise variance (one block, no integration): the
-    /// search's scalar path, as before the blocks existed.
-    uniform_noise: bool,
     /// The level feature: `exc_line_amp` where the library has it, else `rms`.
     level_name: &'static str,
     /// Per entry: the components (library units, scaled by `(2π k f)^−p`).
@@ -234,7 +241,6 @@ impl OrderModel {
             Some(c) => ("exc_line_amp", c),
             None => ("rms", rms_col),
         };
-        let uniform_noise = noise_names.len() == 1 && power.iter().all(|&p| p == 0);
         let cols: Vec<usize> = names.iter().filter_map(|n| idx(n)).collect();
         let mut om = OrderModel {
             bearing,
@@ -245,7 +251,6 @@ impl OrderModel {
             noise_names,
             raw_block,
             power,
-            uniform_noise,
             level_name,
             y: Vec::new(),
             v: Vec::new(),
@@ -301,6 +306,94 @@ impl OrderModel {
                 }
             })
             .collect()
+    }
+
+    /// The kinematic BPFO at `speed_rad_s`, Hz.
+    pub(super) fn bpfo(&self, speed_rad_s: f64) -> f64 {
+        self.bearing
+            .fault_frequencies(speed_rad_s / (2.0 * std::f64::consts::PI))
+            .bpfo_hz
+    }
+
+    /// The DFT bin of the library's windows, Hz.
+    pub(super) fn bin_hz(&self) -> f64 {
+        self.bin_hz
+    }
+
+    /// The highest order of the components.
+    pub(super) fn max_order(&self) -> u32 {
+        self.order.iter().copied().max().unwrap_or(1)
+    }
+
+    /// The `χ²` of one point of the search: the bilinear mix `w` of the corners `cs`
+    /// (with the interpolation's model error, `gl`/`gd` of length and depth), against
+    /// the record's components `yq` of noise variance `vq`, over the `mask`ed
+    /// components; `yi`/`vi` receive the point's components and their variance. The
+    /// phase reference (order 1's phase of each block, measured with noise) rotates
+    /// order k's line by k times its error δ (variance s² = σ_1²/|X_1|², capped at
+    /// 1 rad²): the error k·δ·|Y_k| lies across Y_k, so Re gets k²s²·Im² and Im
+    /// k²s²·Re² of the hypothesis' line. [`profile`] evaluates the same.
+    #[allow(clippy::too_many_arguments)]
+    fn point_chi2(
+        &self,
+        cs: &[&ClassAt; 4],
+        w: &[f64; 4],
+        (gl, gd): (f64, f64),
+        (yq, vq): (&[f64], &[f64]),
+        mask: &[bool],
+        (yi, vi): (&mut Vec<f64>, &mut Vec<f64>),
+    ) -> f64 {
+        let n = self.len();
+        yi.clear();
+        vi.clear();
+        for (j, &vqj) in vq.iter().enumerate().take(n) {
+            let (mut yj, mut var) = (0.0, vqj);
+            for (c, &wc) in cs.iter().zip(w) {
+                yj += wc * c.y[j];
+                var += wc * (c.v[j] + c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
+            }
+            yi.push(yj);
+            vi.push(var);
+        }
+        // The phase-reference term, per block (each block's first component is its
+        // order 1's amplitude, then (re, im) of orders 2, 3, ...).
+        let mut start = 0;
+        let mut s2 = 1.0;
+        for j in 0..n {
+            if j == 0 || self.block[j] != self.block[j - 1] {
+                start = j;
+                let y1 = yi[j];
+                s2 = if y1 > 0.0 {
+                    (vq[j] / (y1 * y1)).min(1.0)
+                } else {
+                    1.0
+                };
+                continue;
+            }
+            // Only the raw displacement orders (where it was measured: tests/field.rs);
+            // the integrated and squared-envelope blocks keep their noise alone.
+            if !(self.raw_block[self.block[j]] && self.power[j] == 0) {
+                continue;
+            }
+            let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
+            let k = f64::from(self.order[j]);
+            if let Some(&yp) = yi.get(partner) {
+                if yp.is_finite() {
+                    vi[j] += k * k * s2 * yp * yp;
+                }
+            }
+        }
+        let mut chi2 = 0.0;
+        for j in 0..n {
+            if !mask[j] {
+                continue;
+            }
+            let d = yq[j] - yi[j];
+            if d.is_finite() {
+                chi2 += d * d / vi[j].max(f64::MIN_POSITIVE);
+            }
+        }
+        chi2
     }
 }
 
@@ -450,7 +543,7 @@ impl OrderModel {
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
         let (yq, vq, rms_q) = (query.y, query.noise_var, query.rms);
-        let [bs, be, bf] = grid.brackets(op)?;
+        let [bs, be, bf] = grid.brackets_orders(op)?;
         let n = self.len();
         // Components the excitation's lines took: an order within two bins of one of the
         // first three harmonics of the excitation is not measured (features::orders).
@@ -463,7 +556,8 @@ impl OrderModel {
             .map(|j| {
                 let f = f64::from(self.order[j]) * bpfo;
                 yq[j].is_finite()
-                    && (!self.raw_block[self.block[j]]
+                    && (!op.excitation_hz.is_finite()
+                        || !self.raw_block[self.block[j]]
                         || (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df))
             })
             .collect();
@@ -541,7 +635,27 @@ impl OrderModel {
         let node_d2 = |c: &ClassAt| d2(&c.y, &|j| vq[j] + c.v[j] + c.model[j]);
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
         let d2_healthy = healthy.map_or(f64::INFINITY, node_d2);
-        let level_ratio = healthy.map_or(f64::NAN, |h| rms_q / h.rms);
+        // The RMS is the excitation's response, proportional to F0 (measured: `cargo
+        // run --release --example order_force`, 175, 350 and 560 nm at 25, 50 and 80 N
+        // healthy); the check compares it with the healthy entry's scaled to the force.
+        // Below half the node's force (or unknown) the defect's own lines (50–80 nm)
+        // weigh in the RMS and the check is not made (`level_ratio` NaN).
+        // Where the library has the excitation's own line (`exc_line_amp`, which the
+        // defect hardly changes), that line is the level: compared with the healthy
+        // entry's, scaled likewise to the force, whenever the force is known. Else the
+        // RMS, with the half-force limit above.
+        let node_force = bf.first().map_or(f64::NAN, |&(i, _)| grid.forces[i]);
+        let scale = op.force_n / node_force;
+        let level_checked = if self.level_name == "exc_line_amp" {
+            scale.is_finite() && scale > 0.0
+        } else {
+            scale.is_finite() && scale >= 0.5
+        };
+        let level_ratio = if level_checked {
+            healthy.map_or(f64::NAN, |h| rms_q / (h.rms * scale))
+        } else {
+            f64::NAN
+        };
 
         // The (shape, length, depth) search over the bilinear interpolation of the nodes.
         let (class_grid, shapes) = (&self.grid, &self.shapes);
@@ -550,6 +664,7 @@ impl OrderModel {
         const DEPTH_STEPS: usize = 4;
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
         let mut points: Vec<SearchPoint> = Vec::new();
+        let (mut yi, mut vi): (Vec<f64>, Vec<f64>) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for &shape in shapes {
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
@@ -582,35 +697,14 @@ impl OrderModel {
                     let cs = [c00, c10, c01, c11];
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
-                    // The bilinear mix of the corners, inline (the hot loop of the search).
-                    let v = vq[0] + cs.iter().zip(&w).map(|(c, w)| w * c.v[0]).sum::<f64>();
-                    let uniform = self.uniform_noise;
                     // χ² with the model error as variance, without the Gaussian
                     // likelihood's ln(var) term: the interpolation error is systematic,
                     // not random, and that term (measured: `feeddiag eval --seed 7`)
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
-                    let mut chi2 = 0.0;
-                    for j in 0..n {
-                        if !mask[j] {
-                            continue;
-                        }
-                        let mut var = if uniform {
-                            v
-                        } else {
-                            vq[j] + cs.iter().zip(&w).map(|(c, w)| w * c.v[j]).sum::<f64>()
-                        };
-                        let mut yj = 0.0;
-                        for (c, &wc) in cs.iter().zip(&w) {
-                            yj += wc * c.y[j];
-                            var += wc * (c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
-                        }
-                        let d = yq[j] - yj;
-                        if d.is_finite() {
-                            chi2 += d * d / var.max(f64::MIN_POSITIVE);
-                        }
-                    }
+                    let chi2 =
+                        self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut yi, &mut vi));
                     let length_mm = if nl > 1 {
                         grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
                     } else {
@@ -637,7 +731,31 @@ impl OrderModel {
         let best = points.iter().copied().min_by(|a, b| a.d2.total_cmp(&b.d2));
         let d2_least = points.iter().map(|p| p.d2).fold(f64::INFINITY, f64::min);
         let threshold = chi2_isf(nu as f64, config.false_alarm);
-        let defect = d2_healthy > threshold && best.is_some();
+        // Robust to one order: a defect changes many orders, a foreign line that sits
+        // on an order (within half a bin, where it cannot be told from the order's own
+        // line) one. The healthy entry must also be rejected without the order that
+        // departs most from it.
+        let robust = healthy.is_none_or(|h| {
+            let mut per: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
+            for j in 0..n {
+                if !mask[j] {
+                    continue;
+                }
+                let d = yq[j] - h.y[j];
+                if d.is_finite() {
+                    let e = per.entry(self.order[j]).or_insert((0.0, 0));
+                    e.0 += d * d / (vq[j] + h.v[j] + h.model[j]).max(f64::MIN_POSITIVE);
+                    e.1 += 1;
+                }
+            }
+            match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
+                Some((worst, comps)) if nu > comps => {
+                    d2_healthy - worst > chi2_isf((nu - comps) as f64, config.false_alarm)
+                }
+                _ => true,
+            }
+        });
+        let defect = d2_healthy > threshold && robust && best.is_some();
         let d2_min = d2_least.min(d2_healthy);
         // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
         let weight = |d: f64| (-(d - d2_min) / 2.0).exp();
@@ -727,9 +845,10 @@ impl OrderModel {
             ),
         };
         let p_fit = chi2_sf(dof_fit as f64, d2_fit);
-        let level_ok = level_ratio.is_finite()
-            && level_ratio <= config.level_tolerance
-            && level_ratio >= 1.0 / config.level_tolerance;
+        let level_ok = !level_checked
+            || (level_ratio.is_finite()
+                && level_ratio <= config.level_tolerance
+                && level_ratio >= 1.0 / config.level_tolerance);
         // Evidence: the nodes nearest in D².
         let mut node_d2: Vec<(usize, usize, f64)> = yc
             .iter()
@@ -763,6 +882,7 @@ impl OrderModel {
             best_distance: d2_fit.sqrt(),
             band_size,
             nearest,
+            lines: None,
             statistic: Some(OrderStatistic {
                 chi2_healthy: d2_healthy,
                 chi2_best: d2_fit,
