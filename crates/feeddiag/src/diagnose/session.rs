@@ -215,7 +215,7 @@ pub fn library_session_with(
     if let (Some(given), Some(file)) = (given_speed, meta.shaft_speed_hz) {
         if differs(given, file, 0.002) {
             warnings.push(format!(
-                "'{source}': the speed given ({:.4} rad/s) differs from the file's metadata ({:.4} rad/s) by {:.1} %; the library diagnosis needs the speed to about 0.2 %",
+                "'{source}': the speed given ({:.4} rad/s) differs from the file's metadata ({:.4} rad/s) by {:.1} %; the given speed is used; the order lines are then searched within ±3 % of its BPFO",
                 given * 2.0 * std::f64::consts::PI,
                 file * 2.0 * std::f64::consts::PI,
                 100.0 * (given / file - 1.0)
