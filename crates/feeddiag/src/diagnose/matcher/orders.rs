@@ -308,6 +308,24 @@ impl OrderModel {
             .collect()
     }
 
+    /// Which of the record's components `yq` are compared at `op`: the measured ones,
+    /// less the raw orders the excitation's lines took (an order within two bins of one of
+    /// the first three harmonics of the excitation is not measured, features::orders).
+    /// One rule for the estimate and for its detail (`orders/profile.rs`).
+    pub(super) fn compared(&self, yq: &[f64], op: &OperatingPoint) -> Vec<bool> {
+        let bpfo = self.bpfo(op.speed_rad_s);
+        let df = self.bin_hz;
+        (0..self.len())
+            .map(|j| {
+                let f = f64::from(self.order[j]) * bpfo;
+                yq[j].is_finite()
+                    && (!op.excitation_hz.is_finite()
+                        || !self.raw_block[self.block[j]]
+                        || (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df))
+            })
+            .collect()
+    }
+
     /// The kinematic BPFO at `speed_rad_s`, Hz.
     pub(super) fn bpfo(&self, speed_rad_s: f64) -> f64 {
         self.bearing
@@ -545,22 +563,7 @@ impl OrderModel {
         let (yq, vq, rms_q) = (query.y, query.noise_var, query.rms);
         let [bs, be, bf] = grid.brackets_orders(op)?;
         let n = self.len();
-        // Components the excitation's lines took: an order within two bins of one of the
-        // first three harmonics of the excitation is not measured (features::orders).
-        let bpfo = self
-            .bearing
-            .fault_frequencies(op.speed_rad_s / (2.0 * std::f64::consts::PI))
-            .bpfo_hz;
-        let df = self.bin_hz;
-        let mask: Vec<bool> = (0..n)
-            .map(|j| {
-                let f = f64::from(self.order[j]) * bpfo;
-                yq[j].is_finite()
-                    && (!op.excitation_hz.is_finite()
-                        || !self.raw_block[self.block[j]]
-                        || (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df))
-            })
-            .collect();
+        let mask = self.compared(yq, op);
         let nu = mask.iter().filter(|&&m| m).count();
         if nu == 0 {
             return Err(MatchError::Library(

@@ -79,20 +79,7 @@ impl OrderModel {
         let (yq, vq) = (query.y, query.noise_var);
         let [bs, be, bf] = grid.brackets_orders(op)?;
         let n = self.len();
-        let bpfo = self
-            .bearing
-            .fault_frequencies(op.speed_rad_s / (2.0 * std::f64::consts::PI))
-            .bpfo_hz;
-        let df = self.bin_hz;
-        let mask: Vec<bool> = (0..n)
-            .map(|j| {
-                let f = f64::from(self.order[j]) * bpfo;
-                yq[j].is_finite()
-                    && (!op.excitation_hz.is_finite()
-                        || !self.raw_block[self.block[j]]
-                        || (1..=3).all(|m| (f - f64::from(m) * op.excitation_hz).abs() > 2.0 * df))
-            })
-            .collect();
+        let mask = self.compared(yq, op);
         let nu = mask.iter().filter(|&&m| m).count();
         let g_op: Vec<(Axis, f64)> = [(&bs, Axis::Speed), (&be, Axis::Excitation)]
             .iter()
