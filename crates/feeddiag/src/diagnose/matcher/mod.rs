@@ -62,6 +62,36 @@
 //! speed nodes as the displacement's do. A displacement library with only raw orders is
 //! matched exactly as before (one noise variance, no scaling).
 //!
+//! # Phase reference (issue 11)
+//! Each block's lines are referred to the phase of its own order 1 (`Y_k = X_k
+//! e^{−ikφ_1}`), which removes the window's start time. In the record `φ_1` is measured
+//! with noise, and an error `δ` in it turns order `k` by `kδ`. For the raw displacement
+//! orders, whose fundamental stands well above the noise, that error is small and enters
+//! the variance linearised (`k²s²` times the crossed component, `s² = σ_1²/|X_1|²`). In
+//! acceleration the raw fundamental lies 20–40 dB under the noise (and the envelope's
+//! first line may be weak too): `δ` is then anything, the
+//! linearisation fails, and with it the fit's calibration. So every other block has its
+//! reference *fitted*: per search point the common rotation `e^{ikδ}` of the block's
+//! hypothesis lines that minimises the block's `χ²` plus `δ²/s²`, the reference's own
+//! term (a well-measured reference stays where it was measured, a noisy one is free),
+//! over a grid of `4·K` values of `δ` and then by golden section (`χ²(δ)` is a
+//! trigonometric polynomial of degree `2K`); the term is part of the point's `χ²`, and
+//! each such block costs the fit a degree of freedom in its quality and its 95 % set.
+//! `|X_1|` does not depend on `δ`. A point whose rotation-free lower bound (the
+//! amplitudes' misfit) lies `PRUNE_MARGIN` above the least node's `χ²` is not fitted:
+//! it can be neither the estimate nor in its interval.
+//!
+//! Measured (`feeddiag eval`, acceleration library with 8 raw and 8 envelope orders,
+//! development seed 201, 20 dB, one 1 s window): on a one-node library (16 rad/s,
+//! 120 Hz, 0.5 mm length nodes; 150 + 50 cases at the node) the length error p90 went
+//! from 2.5 mm (no reference term on these blocks, as before) to 2.7 (linearised), 2.3
+//! (`δ` free, no `δ²/s²`) and 0.69 mm (fitted as above), the interval's coverage from
+//! 85 % to 98.5, 99.3 and 99.3 %, `no_match` from 9.5 % to 3.0, 2.5 and 2.5 %; on the
+//! shipped library between its nodes (150 + 30 cases) coverage 92 → 97 %, `no_match`
+//! 7.8 → 3.3 %, confident wrong answers 4 → 2, p90 4.6 → 4.7 mm: between operating
+//! nodes the interpolation's error, not the reference, limits the accelerometer's
+//! length (README, "Accelerometer").
+
 //! # Generic feature distance (other libraries)
 //! 1. **Operating point.** The entries of the record's speed, excitation and force: the
 //!    grid node itself, or a linear interpolation of the (transformed, standardised)

@@ -142,6 +142,9 @@ pub(super) struct OrderModel {
     grid: BTreeMap<(DefectShape, usize, usize), usize>,
     /// The defect shapes of the grid, in order.
     shapes: Vec<DefectShape>,
+    /// Per block: whether its phase reference is profiled (a common rotation
+    /// `e^{ikδ}` of its lines fitted per hypothesis) instead of taken as measured.
+    profiled: Vec<bool>,
 }
 
 /// Axis of an interpolation-error estimate.
@@ -263,6 +266,7 @@ impl OrderModel {
             r2: std::array::from_fn(|_| Vec::new()),
             grid: class_grid(grid),
             shapes: Vec::new(),
+            profiled: Vec::new(),
         };
         for e in library.entries() {
             let scale = om.scales(e.inputs.speed_rad_s);
@@ -276,6 +280,18 @@ impl OrderModel {
                     .collect(),
             );
         }
+        // Every block but the raw displacement orders has its phase reference profiled
+        // (module documentation of `super`, "Phase reference").
+        om.profiled = (0..om.noise_names.len())
+            .map(|b| {
+                !(om.raw_block[b]
+                    && om
+                        .block
+                        .iter()
+                        .zip(&om.power)
+                        .any(|(&bb, &p)| bb == b && p == 0))
+            })
+            .collect();
         om.shapes = om.grid.keys().map(|k| k.0).collect();
         om.shapes.dedup();
         om.r2 = om.residuals(grid);
@@ -360,6 +376,7 @@ impl OrderModel {
         (yq, vq): (&[f64], &[f64]),
         mask: &[bool],
         (yi, vi): (&mut Vec<f64>, &mut Vec<f64>),
+        prune_above: f64,
     ) -> f64 {
         let n = self.len();
         yi.clear();
@@ -388,9 +405,9 @@ impl OrderModel {
                 };
                 continue;
             }
-            // Only the raw displacement orders (where it was measured: tests/field.rs);
-            // the integrated and squared-envelope blocks keep their noise alone.
-            if !(self.raw_block[self.block[j]] && self.power[j] == 0) {
+            // The raw displacement orders (where it was measured: tests/field.rs); the
+            // other blocks fit their reference instead (`rotate_to_fit`).
+            if self.profiled[self.block[j]] {
                 continue;
             }
             let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
@@ -401,7 +418,59 @@ impl OrderModel {
                 }
             }
         }
+        // A lower bound first: whatever the rotation, a profiled pair's term is at
+        // least min(1/v_re, 1/v_im)·(|q| − |h|)². A point whose bound exceeds
+        // `prune_above` cannot enter the estimate or its interval: it keeps the bound.
+        if prune_above.is_finite() {
+            let mut bound = 0.0;
+            let mut j = 0;
+            while j < n {
+                let paired = self.profiled[self.block[j]]
+                    && j + 1 < n
+                    && self.block[j + 1] == self.block[j]
+                    && self.order[j + 1] == self.order[j]
+                    && self.order[j] > 1;
+                if paired {
+                    if mask[j] && mask[j + 1] {
+                        let dq = yq[j].hypot(yq[j + 1]) - yi[j].hypot(yi[j + 1]);
+                        let w = 1.0 / vi[j].max(vi[j + 1]).max(f64::MIN_POSITIVE);
+                        if dq.is_finite() {
+                            bound += w * dq * dq;
+                        }
+                    }
+                    j += 2;
+                    continue;
+                }
+                if mask[j] {
+                    let d = yq[j] - yi[j];
+                    if d.is_finite() {
+                        bound += d * d / vi[j].max(f64::MIN_POSITIVE);
+                    }
+                }
+                j += 1;
+            }
+            if bound > prune_above {
+                return bound;
+            }
+        }
+        let mut start = 0;
         let mut chi2 = 0.0;
+        for j in 0..=n {
+            if j == n || (j > 0 && self.block[j] != self.block[j - 1]) {
+                if self.profiled[self.block[start]] {
+                    // The reference's measurement noise: s² = σ_1²/|X_1|² of the
+                    // hypothesis' fundamental (as the linearised term's).
+                    let y1 = yi[start];
+                    let s2 = if y1 > 0.0 {
+                        vq[start] / (y1 * y1)
+                    } else {
+                        f64::INFINITY
+                    };
+                    chi2 += self.rotate_to_fit(start..j, yq, mask, yi, vi, s2);
+                }
+                start = j;
+            }
+        }
         for j in 0..n {
             if !mask[j] {
                 continue;
@@ -412,6 +481,124 @@ impl OrderModel {
             }
         }
         chi2
+    }
+
+    /// Rotate the hypothesis' lines of one block (`range`: its order-1 amplitude, then
+    /// (re, im) of orders 2, 3, ...) by the common phase ramp `e^{ikδ}` that fits the
+    /// record's best: the record's reference phase (its order 1's, measured with
+    /// noise, variance `s2`) is a nuisance parameter: `δ` minimises the block's `χ²`
+    /// plus `δ²/s2`, the reference's own term (a well-measured reference stays put, a
+    /// noisy one is free), over a grid of `δ` and then by golden section. Returns that
+    /// term, which belongs to the point's `χ²`.
+    fn rotate_to_fit(
+        &self,
+        range: std::ops::Range<usize>,
+        yq: &[f64],
+        mask: &[bool],
+        yi: &mut [f64],
+        vi: &[f64],
+        s2: f64,
+    ) -> f64 {
+        let mut pairs: Vec<(usize, f64)> = Vec::new();
+        let mut j = range.start + 1;
+        while j + 1 < range.end {
+            if mask[j] && mask[j + 1] && yq[j].is_finite() && yq[j + 1].is_finite() {
+                pairs.push((j, f64::from(self.order[j])));
+            }
+            j += 2;
+        }
+        if pairs.is_empty() {
+            return 0.0;
+        }
+        // Per pair: χ²(δ) = Σ A + B·cos kδ + C·sin kδ + D·cos² kδ + E·sin² kδ + G·cos sin.
+        let coef: Vec<[f64; 6]> = pairs
+            .iter()
+            .map(|&(j, _)| {
+                let (wr, wi) = (
+                    1.0 / vi[j].max(f64::MIN_POSITIVE),
+                    1.0 / vi[j + 1].max(f64::MIN_POSITIVE),
+                );
+                let (qr, qi, hr, hi) = (yq[j], yq[j + 1], yi[j], yi[j + 1]);
+                [
+                    wr * qr * qr + wi * qi * qi,
+                    -2.0 * (wr * qr * hr + wi * qi * hi),
+                    2.0 * (wr * qr * hi - wi * qi * hr),
+                    wr * hr * hr + wi * hi * hi,
+                    wr * hi * hi + wi * hr * hr,
+                    2.0 * hr * hi * (wi - wr),
+                ]
+            })
+            .collect();
+        let prior = |delta: f64| -> f64 {
+            // The principal value of δ.
+            let d = (delta + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                - std::f64::consts::PI;
+            if s2 > 0.0 {
+                d * d / s2
+            } else {
+                0.0
+            }
+        };
+        let cost = |delta: f64| -> f64 {
+            let (s1, c1) = delta.sin_cos();
+            let mut c = prior(delta);
+            // e^{ikδ} by powers of e^{iδ} (orders are whole numbers, ≤ 20).
+            let (mut ck, mut sk, mut k_at) = (1.0, 0.0, 0.0);
+            for (&(_, k), m) in pairs.iter().zip(&coef) {
+                while k_at < k {
+                    let t = ck * c1 - sk * s1;
+                    sk = sk * c1 + ck * s1;
+                    ck = t;
+                    k_at += 1.0;
+                }
+                c +=
+                    m[0] + m[1] * ck + m[2] * sk + m[3] * ck * ck + m[4] * sk * sk + m[5] * ck * sk;
+            }
+            c
+        };
+        let kmax = pairs.iter().map(|p| p.1).fold(1.0, f64::max);
+        let g = (4.0 * kmax).ceil() as usize;
+        let step = 2.0 * std::f64::consts::PI / g as f64;
+        let vals: Vec<f64> = (0..g).map(|i| cost(i as f64 * step)).collect();
+        let (ib, &vb) = vals
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap_or((0, &0.0));
+        // Golden section within one grid step on each side of the best grid point.
+        let (mut lo, mut hi) = ((ib as f64 - 1.0) * step, (ib as f64 + 1.0) * step);
+        let r = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut x1, mut x2) = (hi - r * (hi - lo), lo + r * (hi - lo));
+        let (mut f1, mut f2) = (cost(x1), cost(x2));
+        for _ in 0..12 {
+            if f1 <= f2 {
+                hi = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = hi - r * (hi - lo);
+                f1 = cost(x1);
+            } else {
+                lo = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = lo + r * (hi - lo);
+                f2 = cost(x2);
+            }
+        }
+        let (delta, fbest) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+        let delta = if fbest <= vb { delta } else { ib as f64 * step };
+        for &(j, k) in &pairs {
+            let (sn, cs) = (k * delta).sin_cos();
+            let (hr, hi) = (yi[j], yi[j + 1]);
+            yi[j] = hr * cs - hi * sn;
+            yi[j + 1] = hr * sn + hi * cs;
+        }
+        prior(delta)
+    }
+
+    /// Blocks whose phase reference is profiled (each costs the fit a degree of freedom).
+    pub(super) fn profiled_blocks(&self) -> usize {
+        self.profiled.iter().filter(|&&p| p).count()
     }
 }
 
@@ -660,6 +847,26 @@ impl OrderModel {
             f64::NAN
         };
 
+        // Points whose χ² is surely above this are not profiled (`point_chi2`): the
+        // least χ² is at most the least node's (a node is a search point, and the
+        // unrotated fit at it bounds the profiled one), so such a point is neither the
+        // estimate nor in its interval, and its weight in the shape shares is under
+        // e^{−PRUNE_MARGIN/2} of the best's.
+        const PRUNE_MARGIN: f64 = 40.0;
+        let least_node = grid
+            .classes
+            .iter()
+            .zip(&yc)
+            .filter(|(cl, _)| cl.shape != DefectShape::None)
+            .filter_map(|(_, c)| c.as_ref().map(node_d2))
+            .fold(f64::INFINITY, f64::min);
+        let nu_fit = nu.saturating_sub(self.profiled_blocks()).max(1);
+        // (Without a profiled block the bound is the χ² itself: nothing to save.)
+        let prune_above = if self.profiled_blocks() == 0 {
+            f64::INFINITY
+        } else {
+            chi2_isf(nu_fit as f64, 0.05).max(least_node + config.interval_chi2) + PRUNE_MARGIN
+        };
         // The (shape, length, depth) search over the bilinear interpolation of the nodes.
         let (class_grid, shapes) = (&self.grid, &self.shapes);
         let (nl, nd) = (grid.lengths.len(), grid.depths.len());
@@ -706,8 +913,15 @@ impl OrderModel {
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
-                    let chi2 =
-                        self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut yi, &mut vi));
+                    let chi2 = self.point_chi2(
+                        &cs,
+                        &w,
+                        (gl, gd),
+                        (yq, vq),
+                        &mask,
+                        (&mut yi, &mut vi),
+                        prune_above,
+                    );
                     let length_mm = if nl > 1 {
                         grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
                     } else {
@@ -779,7 +993,7 @@ impl OrderModel {
                 // The 95 % set: every point the record does not reject (χ² with the model
                 // error below the 95 % point of χ²_dof), and at least those within
                 // `interval_chi2` of the least χ²; the estimate itself always.
-                let cut = chi2_isf(nu as f64, 0.05).max(d2_least + delta);
+                let cut = chi2_isf(nu_fit as f64, 0.05).max(d2_least + delta);
                 let band: Vec<&SearchPoint> = points
                     .iter()
                     .filter(|p| {
@@ -833,8 +1047,8 @@ impl OrderModel {
                     share,
                     band.len(),
                     b.d2,
-                    // Length, depth and shape fitted.
-                    nu.saturating_sub(2).max(1),
+                    // Length, depth and shape fitted, and each profiled block's phase.
+                    nu.saturating_sub(2 + self.profiled_blocks()).max(1),
                 )
             }
             _ => (

@@ -163,8 +163,15 @@ impl OrderModel {
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     let mut ys = Vec::with_capacity(n);
                     let mut vs = Vec::with_capacity(n);
-                    let chi2 =
-                        self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut ys, &mut vs));
+                    let chi2 = self.point_chi2(
+                        &cs,
+                        &w,
+                        (gl, gd),
+                        (yq, vq),
+                        &mask,
+                        (&mut ys, &mut vs),
+                        f64::INFINITY,
+                    );
                     best_here = best_here.min(chi2);
                     if chi2 < least.0 {
                         let depth_mm = if nd > 1 {
@@ -218,7 +225,11 @@ impl OrderModel {
             profiles,
             chi2_least: least.0,
             least_at: (least.1, least.2, least.3),
-            interval_cut: chi2_isf(nu as f64, 0.05).max(least.0 + config.interval_chi2),
+            interval_cut: chi2_isf(
+                nu.saturating_sub(self.profiled_blocks()).max(1) as f64,
+                0.05,
+            )
+            .max(least.0 + config.interval_chi2),
             dof: nu,
         })
     }
