@@ -404,6 +404,92 @@ pub const MAINS_TOLERANCE_HZ: f64 = 0.1;
 /// Strong lines examined at most.
 const MAX_PEAKS: usize = 32;
 
+/// Whether `f` (Hz) is within [`MAINS_TOLERANCE_HZ`] of one of the first 20 harmonics
+/// of 50 Hz or 60 Hz.
+fn is_mains(f: f64) -> bool {
+    (1..=20).any(|m| {
+        let m = f64::from(m);
+        (f - 50.0 * m).abs() <= MAINS_TOLERANCE_HZ || (f - 60.0 * m).abs() <= MAINS_TOLERANCE_HZ
+    })
+}
+
+/// A line this close to the order of a fundamental counts as on it, bins (the strong
+/// lines are refined to a few hundredths of a bin).
+const LINE_ON_ORDER_BINS: f64 = 0.3;
+
+/// The common fundamental of the strong lines `peaks` (frequency, amplitude), if two or
+/// more of them (not within two bins of a `known` line, and passing `candidate`) lie on
+/// orders `1..=k_max + 1` of one fundamental in `range` and at least one of them is more
+/// than a bin off its order of `base_hz` (lines on the kinematic orders say nothing about
+/// another fundamental). The fundamental is the least-squares fit `Σ m f / Σ m²` over
+/// its lines; the family with the most lines wins, then the strongest. `df` is the bin.
+fn lines_fundamental(
+    peaks: &[(f64, f64)],
+    known: &[f64],
+    base_hz: f64,
+    range: (f64, f64),
+    k_max: f64,
+    df: f64,
+    candidate: impl Fn(f64) -> bool,
+) -> Option<f64> {
+    let cand: Vec<(f64, f64)> = peaks
+        .iter()
+        .copied()
+        .filter(|&(f, a)| {
+            f.is_finite()
+                && a.is_finite()
+                && f < (k_max + 1.5) * range.1
+                && known.iter().all(|&g| (f - g).abs() > 2.0 * df)
+                && candidate(f)
+        })
+        .collect();
+    let tol = LINE_ON_ORDER_BINS * df;
+    // The lines on orders of `g`: (order, frequency, amplitude), one per order (the
+    // nearest).
+    let support = |g: f64| -> Vec<(f64, f64, f64)> {
+        let mut s: Vec<(f64, f64, f64)> = Vec::new();
+        for &(f, a) in &cand {
+            let m = (f / g).round();
+            if m < 1.0 || m > k_max + 1.0 || (f - m * g).abs() > tol {
+                continue;
+            }
+            match s.iter_mut().find(|e| e.0 == m) {
+                Some(e) if (f - m * g).abs() < (e.1 - m * g).abs() => *e = (m, f, a),
+                Some(_) => {}
+                None => s.push((m, f, a)),
+            }
+        }
+        s
+    };
+    let mut best: Option<(usize, f64, f64)> = None;
+    for &(f, _) in &cand {
+        for k in 1..=(k_max as u32 + 1) {
+            let g0 = f / f64::from(k);
+            if !(range.0..=range.1).contains(&g0) {
+                continue;
+            }
+            let s0 = support(g0);
+            if s0.len() < 2 {
+                continue;
+            }
+            let g = s0.iter().map(|e| e.0 * e.1).sum::<f64>()
+                / s0.iter().map(|e| e.0 * e.0).sum::<f64>();
+            let s1 = support(g);
+            if s1.len() < 2 || !(range.0..=range.1).contains(&g) {
+                continue;
+            }
+            if !s1.iter().any(|e| (e.1 - e.0 * base_hz).abs() > 0.5 * df) {
+                continue;
+            }
+            let strength: f64 = s1.iter().map(|e| e.2).sum();
+            if best.is_none_or(|(n, _, a)| s1.len() > n || (s1.len() == n && strength > a)) {
+                best = Some((s1.len(), g, strength));
+            }
+        }
+    }
+    best.map(|(_, g, _)| g)
+}
+
 /// Golden-section maximisation of `g` on `[a, b]`.
 fn golden_max(mut a: f64, mut b: f64, iters: usize, g: &mut dyn FnMut(f64) -> f64) -> (f64, f64) {
     let r = 0.5 * (5f64.sqrt() - 1.0);
@@ -662,6 +748,34 @@ impl OrderPlan {
                 } else {
                     SearchOutcome::Kinematic
                 };
+                // The strong lines themselves: two or more on the orders of one
+                // fundamental in the doubled range, off the kinematic orders, are the
+                // defect's comb. The capped comb is flat over the span where its strong
+                // orders stay within their main lobes, so its maximum can sit anywhere
+                // on that plateau (on the range's edge, or where only two orders make
+                // it barely better than the kinematic BPFO, whose main lobes still hold
+                // them); the lines' own frequencies place it to a fraction of a bin.
+                let sh = opts.shaft_hz.unwrap_or(f64::NAN);
+                let from_lines =
+                    lines_fundamental(&peaks, &known, base_hz, (lo, hi), k_max, df, |f| {
+                        !is_mains(f) && (f - sh).abs() > 0.3 * df && (f - 2.0 * sh).abs() > 0.3 * df
+                    });
+                let (outcome, bf, bv) = match from_lines {
+                    Some(fl) if (fl / base_hz - 1.0).abs() > s => {
+                        // Beyond the search: no size at any comb statistic (a wrong speed
+                        // makes the defect's strong lines look foreign otherwise).
+                        (SearchOutcome::Beyond, fl, comb(fl))
+                    }
+                    Some(fl) if outcome != SearchOutcome::Found => {
+                        let vl = comb(fl);
+                        if vl > threshold && vl - kin > COMB_IMPROVEMENT {
+                            (SearchOutcome::Found, fl, vl)
+                        } else {
+                            (outcome, bf, bv)
+                        }
+                    }
+                    _ => (outcome, bf, bv),
+                };
                 fundamental = Fundamental {
                     kinematic_hz: base_hz,
                     hz: if outcome == SearchOutcome::Found {
@@ -701,9 +815,8 @@ impl OrderPlan {
         if opts.foreign_lines {
             let sh = opts.shaft_hz.unwrap_or(f64::NAN);
             let named = |f: f64| -> LineKind {
-                let mains = |h: f64| (f - h).abs() <= MAINS_TOLERANCE_HZ;
                 let near = |h: f64| (f - h).abs() <= 0.3 * df;
-                if (1..=20).any(|m| mains(50.0 * f64::from(m)) || mains(60.0 * f64::from(m))) {
+                if is_mains(f) {
                     LineKind::Mains
                 } else if near(sh) || near(2.0 * sh) {
                     LineKind::Shaft
