@@ -27,7 +27,7 @@ use anyhow::{bail, Context, Result};
 use super::bearings::{BearingArgs, SpeedArgs};
 use super::features::classify;
 use super::input::InputArgs;
-use super::matching::{library_diagnoser, LibraryDiagnoser, LibraryRequest};
+use super::matching::{library_diagnoser_tacholess, LibraryDiagnoser, LibraryRequest, SpeedSource};
 use super::stream::{make_diagnoser, stream_error, WindowArgs, READ_CHUNK};
 use feeddiag::atomic::write_atomic;
 use feeddiag::diagnose::bearing::DiagnosisConfig;
@@ -529,12 +529,34 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
         fs: args.input.fs_hz,
         window: &args.window,
     };
-    let LibraryDiagnoser {
-        mut diag,
-        op,
-        mut warnings,
-        header,
-    } = library_diagnoser(&req, &meta, &path.display().to_string())?;
+    // Without a speed (given or in the file), the tacholess estimate reads the
+    // record's start from a second reader; the diagnosis then streams it from the first.
+    let mut read_start = |n: usize| -> Result<Vec<f64>> {
+        let mut s = open_file_source(path, &opts)?;
+        let mut x = Vec::with_capacity(n);
+        while x.len() < n {
+            let mut chunk = Vec::new();
+            if s.read_chunk(&mut chunk, (n - x.len()).min(READ_CHUNK))? == 0 {
+                break;
+            }
+            x.extend_from_slice(&chunk);
+        }
+        Ok(x)
+    };
+    let (
+        LibraryDiagnoser {
+            mut diag,
+            op,
+            mut warnings,
+            header,
+        },
+        speed_source,
+    ) = library_diagnoser_tacholess(
+        &req,
+        &meta,
+        &path.display().to_string(),
+        Some(&mut read_start),
+    )?;
     let mut windows: Vec<serde_json::Value> = Vec::new();
     let mut buf = Vec::with_capacity(READ_CHUNK);
     let mut sink = args.report.as_ref().map(|_| ReportSink::new());
@@ -610,8 +632,18 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
             sample_rate_hz: meta.sample_rate_hz,
             warnings: &warnings,
         };
-        let doc = documents::library_diagnosis(&ctx, &summary, windows)
+        let mut doc = documents::library_diagnosis(&ctx, &summary, windows)
             .ok_or_else(|| super::Internal("a finished stream without a window".into()))?;
+        if let Some(o) = doc.as_object_mut() {
+            o.insert("speed_source".into(), speed_source.name().into());
+            o.insert(
+                "speed_estimate".into(),
+                match &speed_source {
+                    SpeedSource::Estimated(e) => serde_json::to_value(e)?,
+                    _ => serde_json::Value::Null,
+                },
+            );
+        }
         serde_json::to_writer(&mut out, &doc)?;
         writeln!(out)?;
     } else {

@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 
 use super::common::SpeedArgs;
 use super::stream::{stream_error, WindowArgs};
-use feeddiag::diagnose::matcher::{Matcher, OperatingPoint};
+use feeddiag::diagnose::matcher::{speed, Matcher, OperatingPoint, SpeedEstimate};
 use feeddiag::diagnose::session::{self, Origin, RequestField, SessionError};
 use feeddiag::diagnose::stream::StreamingDiagnoser;
 use feeddiag::library::SignatureLibrary;
@@ -70,11 +70,74 @@ pub(crate) fn library_diagnoser(
     meta: &RecordMeta,
     source: &str,
 ) -> Result<LibraryDiagnoser> {
+    library_diagnoser_tacholess(req, meta, source, None).map(|(d, _)| d)
+}
+
+/// Where the shaft speed of a library diagnosis came from.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum SpeedSource {
+    /// `--speed` / `--rpm`.
+    Given,
+    /// The source's metadata.
+    Metadata,
+    /// Estimated from the record's defect lines.
+    Estimated(SpeedEstimate),
+}
+
+impl SpeedSource {
+    /// `given`, `metadata` or `estimated`.
+    pub(crate) fn name(&self) -> &'static str {
+        match self {
+            SpeedSource::Given => "given",
+            SpeedSource::Metadata => "metadata",
+            SpeedSource::Estimated(_) => "estimated",
+        }
+    }
+}
+
+/// Reads up to `n` samples from the start of the source (for the tacholess estimate).
+pub(crate) type ReadStart<'a> = &'a mut dyn FnMut(usize) -> Result<Vec<f64>>;
+
+/// As [`library_diagnoser`]; without a speed given or in `meta`, and with `read_start`,
+/// the speed is estimated from the record's defect lines
+/// ([`feeddiag::diagnose::matcher::Matcher::estimate_speed`]) or refused, naming
+/// `--speed` (exit 2): a healthy record's speed is not observable.
+pub(crate) fn library_diagnoser_tacholess(
+    req: &LibraryRequest<'_>,
+    meta: &RecordMeta,
+    source: &str,
+    read_start: Option<ReadStart<'_>>,
+) -> Result<(LibraryDiagnoser, SpeedSource)> {
     let lib_path = req.library;
     let library = SignatureLibrary::load(lib_path)
         .with_context(|| format!("--library '{}'", lib_path.display()))?;
+    let matcher = Matcher::new(&library)
+        .map_err(|e| anyhow::anyhow!("--library '{}': {e}", lib_path.display()))?;
+    let given = req.speed.shaft_hz()?;
+    let freq = positive("--freq", req.freq)?;
+    let (speed_hz, speed_source) = match (given, meta.shaft_speed_hz, read_start) {
+        (Some(s), _, _) => (Some(s), SpeedSource::Given),
+        (None, Some(s), _) => (Some(s), SpeedSource::Metadata),
+        (None, None, Some(read)) => {
+            let n = speed::TACHOLESS_WINDOWS * matcher.window_samples_at(meta.sample_rate_hz);
+            let x = read(n)?;
+            let exc = freq.or(meta.excitation.as_ref().map(|e| e.frequency_hz));
+            let est = matcher
+                .estimate_speed(&x, meta.sample_rate_hz, exc)
+                .map_err(|e| {
+                    anyhow::anyhow!(
+                        "'{source}': no shaft speed given (expected --speed W or --rpm R) nor in its metadata, and none can be estimated from the record: {e}"
+                    )
+                })?;
+            (
+                Some(est.matched_speed_rad_s / (2.0 * std::f64::consts::PI)),
+                SpeedSource::Estimated(est),
+            )
+        }
+        (None, None, None) => (None, SpeedSource::Given),
+    };
     let request = session::LibraryRequest {
-        shaft_speed_hz: req.speed.shaft_hz()?,
+        shaft_speed_hz: speed_hz,
         excitation_hz: positive("--freq", req.freq)?,
         force_n: match req.force {
             Some(x) if !(x.is_finite() && x >= 0.0) => {
@@ -87,13 +150,38 @@ pub(crate) fn library_diagnoser(
         window_s: ((req.window.window_s - 1.0).abs() > 1e-12).then_some(req.window.window_s),
         hop_s: req.window.hop_s,
     };
-    match session::library_session(&library, &request, meta, source) {
-        Ok(s) => Ok(LibraryDiagnoser {
-            diag: s.diagnoser,
-            op: s.operating_point,
-            warnings: s.warnings,
-            header: library.header().clone(),
-        }),
+    match session::library_session_with(&library, matcher, &request, meta, source) {
+        Ok(s) => {
+            let mut warnings = s.warnings;
+            if let SpeedSource::Estimated(e) = &speed_source {
+                warnings.push(format!(
+                    "'{source}': no shaft speed given or in its metadata: estimated from the defect's lines, {:.3} rad/s ({:.1} rpm; BPFO {:.3} Hz, comb {:.0} over the threshold {:.0}, {} windows){}",
+                    e.speed_rad_s,
+                    e.speed_rpm,
+                    e.bpfo_hz,
+                    e.statistic,
+                    e.threshold,
+                    e.windows,
+                    if e.matched_speed_rad_s == e.speed_rad_s {
+                        String::new()
+                    } else {
+                        format!(
+                            "; matched at the library's edge, {:.3} rad/s",
+                            e.matched_speed_rad_s
+                        )
+                    }
+                ));
+            }
+            Ok((
+                LibraryDiagnoser {
+                    diag: s.diagnoser,
+                    op: s.operating_point,
+                    warnings,
+                    header: library.header().clone(),
+                },
+                speed_source,
+            ))
+        }
         Err(e) => Err(session_error(e, req, lib_path, meta, source)),
     }
 }
@@ -126,7 +214,7 @@ fn session_error(
             anyhow::anyhow!("{} {value} (expected a finite value > 0)", flag_of(field, req).0)
         }
         SessionError::Incomplete { .. } => anyhow::anyhow!(
-            "'{source}': the operating point is incomplete (its metadata lacks it; expected --speed W or --rpm R; --freq HZ and --force N are optional: without them the excitation is looked for in the record)"
+            "'{source}': the operating point is incomplete (its metadata lacks the shaft speed; expected --speed W or --rpm R (`diagnose FILE` estimates it from a defect's lines; a stream cannot); --freq HZ and --force N are optional: without them the excitation is looked for in the record)"
         ),
         SessionError::SampleRate { library, .. } => {
             let given = match req.fs {

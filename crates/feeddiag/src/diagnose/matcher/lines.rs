@@ -114,8 +114,23 @@ pub(super) fn report(m: &Measurement, op: &OperatingPoint, search: f64) -> LineR
                 masked.push(k);
             }
             if !matches!(l.kind, LineKind::Excitation | LineKind::Sideband) {
+                // A lone foreign line near an order may be that order itself at another
+                // speed (a comb of two or more is taken for the defect's, features::orders):
+                // name the speed it would imply.
+                let rel = l.frequency_hz / (f64::from(k) * f.hz) - 1.0;
+                let speed_note = if l.kind == LineKind::Foreign && rel.abs() <= 2.0 * search {
+                    let w = op.speed_rad_s * (1.0 + rel) * f.hz / f.kinematic_hz;
+                    format!(
+                        " (or it is the defect's own order {k} and the speed given, {:.3} rad/s, is {:+.1} % off: it would imply {w:.3} rad/s, {:.1} rpm)",
+                        op.speed_rad_s,
+                        -100.0 * rel / (1.0 + rel),
+                        w * RPM
+                    )
+                } else {
+                    String::new()
+                };
                 warnings.push(format!(
-                    "order {k} of BPFO ({:.2} Hz) falls on a {} line at {:.2} Hz: not used",
+                    "order {k} of BPFO ({:.2} Hz) falls on a {} line at {:.2} Hz: not used{speed_note}",
                     f64::from(k) * f.hz,
                     l.kind.name(),
                     l.frequency_hz

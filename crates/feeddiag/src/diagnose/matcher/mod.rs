@@ -445,8 +445,10 @@ mod generic;
 mod grid;
 pub mod lines;
 mod orders;
+pub mod speed;
 
 pub use lines::LineReport;
+pub use speed::{SpeedError, SpeedEstimate};
 
 use generic::GenericModel;
 use grid::Grid;
