@@ -95,6 +95,10 @@ pub struct Args {
     /// global noise floor), for comparison.
     #[arg(long = "plain-lines")]
     pub plain_lines: bool,
+    /// Give the matcher no speed: it is estimated from each record's defect lines, or
+    /// refused (a healthy record's speed is not observable).
+    #[arg(long)]
+    pub tacholess: bool,
 }
 
 /// `LO:HI` (or, with `single`, a lone `HI` meaning `0:HI`) of flag `flag`.
@@ -221,6 +225,7 @@ pub fn run(a: &Args) -> Result<()> {
         nut_position_m,
         plain_lines: a.plain_lines,
         unknown_excitation: a.unknown_excitation,
+        tacholess: a.tacholess,
     };
     let eval = Evaluation::new(&library, spec).map_err(|e| match e {
         // A setting's own message names it (--windows, --cases, --snr).
@@ -303,6 +308,9 @@ fn print_summary(r: &EvalReport) -> Result<()> {
     if s.plain_lines {
         nuisances.push("plain order lines (before issue 12)".into());
     }
+    if s.tacholess {
+        nuisances.push("no speed given (tacholess)".into());
+    }
     if !nuisances.is_empty() {
         outln!("nuisances: {}", nuisances.join(", "))?;
     }
@@ -342,6 +350,19 @@ fn print_summary(r: &EvalReport) -> Result<()> {
         r.shapes
     )?;
     outln!("no good match       {:.3}", r.no_match_rate)?;
+    if s.tacholess {
+        outln!(
+            "speed refused       healthy {}, defects {} (drop >= {} mm: {}); speed error of the estimates, %: median {:.3}, p90 {:.3}, max {:.3} (n {})",
+            r.speed_refused[0],
+            r.speed_refused[2],
+            s.min_drop_mm,
+            r.speed_refused[1],
+            r.speed_error_pct.median,
+            r.speed_error_pct.p90,
+            r.speed_error_pct.max,
+            r.speed_error_pct.n
+        )?;
+    }
     outln!(
         "warned              {:.3}; confident wrong answers {} (matched, unwarned, length interval missing the truth or a healthy case called defective)",
         r.warned_rate, r.confident_wrong

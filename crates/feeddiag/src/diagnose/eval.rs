@@ -105,6 +105,10 @@ pub struct EvalSpec {
     /// Give the matcher neither the excitation frequency nor the force (it looks for
     /// the excitation in the record).
     pub unknown_excitation: bool,
+    /// Give the matcher no speed: it is estimated from the record's defect lines
+    /// ([`Matcher::estimate_speed`]) or refused (the case is then `speed_refused`, not a
+    /// diagnosis).
+    pub tacholess: bool,
 }
 
 impl Default for EvalSpec {
@@ -127,6 +131,7 @@ impl Default for EvalSpec {
             nut_position_m: None,
             plain_lines: false,
             unknown_excitation: false,
+            tacholess: false,
         }
     }
 }
@@ -192,6 +197,11 @@ pub struct CaseResult {
     pub masked_orders: Vec<u32>,
     /// The estimate's warnings.
     pub warnings: Vec<String>,
+    /// Tacholess: the speed estimated from the record, rad/s (`NaN`: refused, or not
+    /// tacholess).
+    pub estimated_speed_rad_s: f64,
+    /// Tacholess: the speed could not be estimated (no diagnosis was made).
+    pub speed_refused: bool,
 }
 
 /// Offset of the nuisances' seed stream from the master seed (the golden ratio's bits).
@@ -274,6 +284,11 @@ pub struct EvalReport {
     /// warning, whose length interval misses the truth; and healthy cases called
     /// defective the same way.
     pub confident_wrong: usize,
+    /// Tacholess: cases whose speed was refused, healthy and defective (drop ≥
+    /// `min_drop_mm`) and all defects.
+    pub speed_refused: [usize; 3],
+    /// Tacholess: |estimated / true speed − 1| over the cases estimated, %.
+    pub speed_error_pct: ErrorStats,
     /// Every case.
     pub cases: Vec<CaseResult>,
 }
@@ -588,8 +603,38 @@ impl Evaluation {
         } else {
             (case.excitation_hz, case.force_n)
         };
+        let mut speed_rad_s = case.reported_speed_rad_s;
+        let mut estimated_speed_rad_s = f64::NAN;
+        if self.spec.tacholess {
+            let exc = excitation_hz.is_finite().then_some(excitation_hz);
+            match matcher.estimate_speed(&record.samples, record.meta.sample_rate_hz, exc) {
+                Ok(e) => {
+                    estimated_speed_rad_s = e.speed_rad_s;
+                    speed_rad_s = e.matched_speed_rad_s;
+                }
+                Err(e) => {
+                    return Ok(CaseResult {
+                        case,
+                        defect: false,
+                        shape: DefectShape::None.name(),
+                        length_mm: [0.0; 3],
+                        depth_mm: [0.0; 3],
+                        saturated: false,
+                        no_match: true,
+                        match_quality: 0.0,
+                        bpfo_hz: f64::NAN,
+                        slip_percent: f64::NAN,
+                        excitation_hz: f64::NAN,
+                        masked_orders: Vec::new(),
+                        warnings: vec![format!("speed not estimated: {e}")],
+                        estimated_speed_rad_s,
+                        speed_refused: true,
+                    })
+                }
+            }
+        }
         let op = OperatingPoint {
-            speed_rad_s: case.reported_speed_rad_s,
+            speed_rad_s,
             excitation_hz,
             force_n,
             quantity,
@@ -643,6 +688,8 @@ impl Evaluation {
                 .as_ref()
                 .map(|l| l.warnings.clone())
                 .unwrap_or_default(),
+            estimated_speed_rad_s,
+            speed_refused: false,
         })
     }
 
@@ -753,6 +800,18 @@ impl Evaluation {
                     c.case.shape == DefectShape::None || !inside(c.case.length_mm, c.length_mm)
                 })
                 .count(),
+            speed_refused: [
+                healthy.iter().filter(|c| c.speed_refused).count(),
+                big.iter().filter(|c| c.speed_refused).count(),
+                defects.iter().filter(|c| c.speed_refused).count(),
+            ],
+            speed_error_pct: ErrorStats::of(
+                cases
+                    .iter()
+                    .filter(|c| c.estimated_speed_rad_s.is_finite())
+                    .map(|c| 100.0 * (c.estimated_speed_rad_s / c.case.speed_rad_s - 1.0).abs())
+                    .collect(),
+            ),
             cases,
             spec,
         }

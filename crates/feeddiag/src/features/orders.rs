@@ -767,8 +767,10 @@ impl OrderPlan {
                         (SearchOutcome::Beyond, fl, comb(fl))
                     }
                     Some(fl) if outcome != SearchOutcome::Found => {
+                        // Strong lines more than half a bin off the kinematic orders are
+                        // no noise to stay put against: significance alone moves it.
                         let vl = comb(fl);
-                        if vl > threshold && vl - kin > COMB_IMPROVEMENT {
+                        if vl > threshold {
                             (SearchOutcome::Found, fl, vl)
                         } else {
                             (outcome, bf, bv)
@@ -1072,43 +1074,53 @@ impl OrderPlan {
             floors.push(floor);
             knowns.push(known);
         }
-        let comb = |f: f64| -> f64 {
-            let mut sum = 0.0;
+        // (capped comb, Σ ln(1 + |X|²/σ²)): the capped one is flat where its strong
+        // orders stay within their main lobes; the logarithmic one peaks where the lines
+        // are, without one strong line ruling it.
+        let comb = |f: f64| -> (f64, f64) {
+            let (mut sum, mut logs) = (0.0, 0.0);
             for ((c, floor), known) in cleaned_all.iter().zip(&floors).zip(&knowns) {
                 for k in 1..=orders {
                     let fk = f64::from(k) * f;
                     if fk >= nyq - 2.0 * df || known.iter().any(|&g| (fk - g).abs() <= 2.0 * df) {
                         sum += 2.0;
+                        logs += 3f64.ln();
                         continue;
                     }
                     let i = ((fk / df).round() as usize).min(floor.len() - 1);
                     let (re, im) = self.line(c, 0.0, fk, fs);
-                    sum += ((re * re + im * im) / floor[i].max(f64::MIN_POSITIVE)).min(COMB_CAP);
+                    let z = (re * re + im * im) / floor[i].max(f64::MIN_POSITIVE);
+                    sum += z.min(COMB_CAP);
+                    logs += z.ln_1p();
                 }
             }
-            sum
+            (sum, logs)
         };
         let step = 0.2 * df / k_max;
         let steps = (((hi - lo) / step).ceil() as usize).max(2);
-        let mut values = Vec::with_capacity(steps + 1);
-        let mut best = (lo, f64::NEG_INFINITY);
+        let mut values: Vec<(f64, f64, f64)> = Vec::with_capacity(steps + 1);
+        let mut top = f64::NEG_INFINITY;
         for i in 0..=steps {
             let f = lo + (hi - lo) * i as f64 / steps as f64;
-            let v = comb(f);
-            values.push(v);
-            if v > best.1 {
-                best = (f, v);
-            }
+            let (v, l) = comb(f);
+            values.push((f, v, l));
+            top = top.max(v);
         }
-        let (bf, bv) = golden_max(
-            (best.0 - step).max(lo),
-            (best.0 + step).min(hi),
-            16,
-            &mut |f| comb(f),
-        );
-        let (bf, bv) = if bv >= best.1 { (bf, bv) } else { best };
-        let mid = values.len() / 2;
-        let median = *values.select_nth_unstable_by(mid, f64::total_cmp).1;
+        // On the capped comb's plateau (within 1 of its maximum), the logarithmic
+        // comb's best, refined by golden section.
+        let (f1, _, _) = values
+            .iter()
+            .copied()
+            .filter(|v| v.1 >= top - 1.0)
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .unwrap_or((lo, top, 0.0));
+        let (bf, _) = golden_max((f1 - step).max(lo), (f1 + step).min(hi), 16, &mut |f| {
+            comb(f).1
+        });
+        let bv = comb(bf).0.max(comb(f1).0.min(top));
+        let mut caps: Vec<f64> = values.iter().map(|v| v.1).collect();
+        let mid = caps.len() / 2;
+        let median = *caps.select_nth_unstable_by(mid, f64::total_cmp).1;
         let looks = ((hi - lo) * k_max / df).max(1.0);
         let dof = 2.0 * k_max * windows.len().max(1) as f64;
         Ok(CombPeak {
