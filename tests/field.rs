@@ -67,12 +67,15 @@ fn speed_five_percent_off_is_refused_with_a_warning() {
             .find(|w| w.contains("beyond the ±3 % searched"))
             .unwrap_or_else(|| panic!("{speed}: {w:?}"));
         assert!(beyond.contains(&format!("{speed}00 rad/s")), "{beyond}");
-        // The lines imply the record's own 16 rad/s (15.98: the model's line sits
-        // 0.12 % below the kinematic BPFO).
-        assert!(
-            beyond.contains("imply 15.98") || beyond.contains("imply 16.0"),
-            "{beyond}"
-        );
+        // The lines imply the record's own 16 rad/s (the model's line sits a little
+        // below the kinematic BPFO: 0.04 % by the strong lines' own frequencies).
+        let implied: f64 = beyond
+            .split("imply ")
+            .nth(1)
+            .and_then(|t| t.split(' ').next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or_else(|| panic!("{beyond}"));
+        assert!((implied / 16.0 - 1.0).abs() < 0.002, "{beyond}");
         assert_eq!(d["length_mm"]["high"], 0.0, "no size: {d}");
         // No order is called foreign: they are the defect's, at the comb's best.
         assert!(!w.iter().any(|w| w.contains("foreign line")), "{w:?}");
@@ -281,4 +284,204 @@ fn acceptance_figures_per_nuisance() {
         let r = eval(&extra, "100", "9103");
         check(&r, what, 0.9, 0.0);
     }
+}
+
+/// The speed 5 % off, on fresh seeds (issue 12b; developed on eval seed 103 and two
+/// simulated records): every defect whose drop is ≥ 5 µm is `no_match` with the warning
+/// naming the speed given — none is called healthy with its own lines taken for
+/// foreign ones (before the lines' comb was used, 22 of 200 were, seed 9212).
+#[test]
+fn eval_speed_five_percent_off_every_defect_gets_the_speed_warning() {
+    let r = json_of(&[
+        "eval",
+        "--library",
+        LIB,
+        "--cases",
+        "40",
+        "--healthy",
+        "0",
+        "--seed",
+        "9231",
+        "--speed-error",
+        "5:5",
+        "--json",
+    ]);
+    assert_eq!(r["confident_wrong"], 0, "{}", r["confident_wrong"]);
+    let cases = r["cases"].as_array().unwrap();
+    let mut n = 0;
+    for c in cases {
+        if c["case"]["drop_mm"].as_f64().unwrap() < 0.005 {
+            continue;
+        }
+        n += 1;
+        let reported = c["case"]["reported_speed_rad_s"].as_f64().unwrap();
+        let w: Vec<&str> = c["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|w| w.as_str())
+            .collect();
+        assert_eq!(c["no_match"], true, "{c}");
+        assert!(
+            w.iter().any(|w| w.contains("beyond the ±3 % searched")
+                && w.contains(&format!("{reported:.3} rad/s"))),
+            "{c}"
+        );
+        assert!(!w.iter().any(|w| w.contains("foreign line")), "{c}");
+    }
+    assert!(n >= 20, "{n}");
+}
+
+/// Two strong lines at orders 1 and 2 of a fundamental 5 % above the kinematic BPFO
+/// (a defect whose higher orders are weak, the speed given 5 % low): the capped comb
+/// is as high at the kinematic BPFO (both lines within their main lobes there), so
+/// only the lines' own frequencies tell it — the search ends `Beyond` at their
+/// fundamental, and neither line is called foreign.
+#[test]
+fn two_strong_lines_off_the_kinematic_orders_are_the_defects_comb() {
+    use feeddiag::features::orders::{LineKind, MeasureOptions, OrderPlan, SearchOutcome};
+    let (fs, n, base) = (10_000.0, 10_000, 14.126);
+    let f = 1.05 * base;
+    let mut g = feeddiag::noise::Gaussian::new(9233);
+    let x: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 / fs;
+            let w = 2.0 * std::f64::consts::PI * f * t;
+            500.0 * (2.0 * std::f64::consts::PI * 120.0 * t).sin()
+                + 3.0 * (w + 0.3).cos()
+                + 1.5 * (2.0 * w - 1.0).cos()
+                + 0.1 * g.sample()
+        })
+        .collect();
+    let mut plan = OrderPlan::new(n, fs).unwrap();
+    let opts = MeasureOptions {
+        search: 0.03,
+        excitation_hz: Some(120.0),
+        foreign_lines: true,
+        local_noise: true,
+        ..MeasureOptions::default()
+    };
+    let (mut scratch, mut out) = (Vec::new(), Vec::new());
+    let m = plan
+        .measure(&x, fs, base, 8, &opts, &mut scratch, &mut out)
+        .unwrap();
+    let fu = m.fundamental;
+    assert_eq!(fu.outcome, SearchOutcome::Beyond, "{fu:?}");
+    assert!((fu.best_hz / f - 1.0).abs() < 2e-4, "{fu:?}");
+    assert!(
+        !m.lines.iter().any(|l| l.kind == LineKind::Foreign),
+        "{:?}",
+        m.lines
+    );
+    // The same lines at 2 % off are found within the search, and measured there.
+    let f2 = 1.02 * base;
+    let y: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 / fs;
+            let w = 2.0 * std::f64::consts::PI * f2 * t;
+            3.0 * (w + 0.3).cos() + 1.5 * (2.0 * w - 1.0).cos() + 0.1 * g.sample()
+        })
+        .collect();
+    let m = plan
+        .measure(&y, fs, base, 8, &opts, &mut scratch, &mut out)
+        .unwrap();
+    assert_eq!(
+        m.fundamental.outcome,
+        SearchOutcome::Found,
+        "{:?}",
+        m.fundamental
+    );
+    assert!(
+        (m.fundamental.hz / f2 - 1.0).abs() < 2e-4,
+        "{:?}",
+        m.fundamental
+    );
+    assert!((out[0].amplitude - 3.0).abs() < 0.05, "{:?}", out[0]);
+}
+
+/// A CSV with the samples and the rate only (no speed, no excitation).
+fn bare_csv(dir: &std::path::Path, from: &str, name: &str) -> std::path::PathBuf {
+    let full = dir.join(format!("{name}-full.csv"));
+    let (code, _, err) = feeddiag(&["convert", from, full.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&full).unwrap();
+    let bare: String = text
+        .lines()
+        .filter(|l| !l.starts_with('#') || l.contains("sample_rate_hz"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let csv = dir.join(format!("{name}.csv"));
+    std::fs::write(&csv, bare).unwrap();
+    csv
+}
+
+/// Tacholess (issue 12b): the shipped half-sine record without its speed (nor its
+/// excitation) — the speed is estimated from the defect's comb (the model's line sits
+/// 0.12 % below the kinematic BPFO of 16 rad/s), reported as `speed_source:
+/// estimated`, and the length is the one diagnosed with the speed given; the healthy
+/// record's speed is unobservable (no shaft line in this machine, the varying-compliance
+/// line far below the noise): refused, exit 2, naming `--speed`.
+#[test]
+fn tacholess_speed_estimated_from_the_defect_or_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = bare_csv(dir.path(), HALF_SINE, "defect");
+    let csv = csv.to_str().unwrap();
+    let d = json_of(&["diagnose", csv, "--library", LIB, "--json"]);
+    assert_eq!(d["speed_source"], "estimated", "{d}");
+    let e = &d["speed_estimate"];
+    let w = e["speed_rad_s"].as_f64().unwrap();
+    assert!((w / 16.0 - 1.0).abs() < 0.005, "{e}");
+    assert_eq!(e["method"], "defect_comb");
+    assert!(e["statistic"].as_f64().unwrap() > e["threshold"].as_f64().unwrap());
+    assert_eq!(d["verdict"], "half-sine", "{d}");
+    let l = &d["length_mm"];
+    let (lo, hi) = (l["low"].as_f64().unwrap(), l["high"].as_f64().unwrap());
+    assert!(lo <= 4.3 && 4.3 <= hi, "{l}");
+    let implied = d["implied_speed_rad_s"].as_f64().unwrap();
+    assert!((implied - 16.0).abs() < 0.05, "{implied}");
+    // Given or from the metadata, it says so.
+    let g = json_of(&["diagnose", csv, "--library", LIB, "--speed", "16", "--json"]);
+    assert_eq!(g["speed_source"], "given");
+    assert!(g["speed_estimate"].is_null());
+    assert_eq!(diagnose(&[])["speed_source"], "metadata");
+    // Healthy: refused.
+    let h = bare_csv(
+        dir.path(),
+        "signatures/liu2023/examples/healthy.mcap",
+        "healthy",
+    );
+    let (code, out, err) = feeddiag(&["diagnose", h.to_str().unwrap(), "--library", LIB, "--json"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(out.is_empty(), "{out}");
+    assert!(
+        err.contains("--speed") && err.contains("cannot be estimated"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// Tacholess in eval, fresh seeds: every healthy case refused (its speed is not
+/// observable), no defect with a drop ≥ 5 µm refused, the speed within 1 % (p90) and
+/// every such defect detected, no false alarm.
+#[test]
+fn eval_tacholess() {
+    let r = eval(&["--tacholess"], "24", "9234");
+    let refused: Vec<u64> = r["speed_refused"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(refused[0], 24, "{refused:?}");
+    assert_eq!(refused[1], 0, "{refused:?}");
+    let s = &r["speed_error_pct"];
+    assert!(s["p90"].as_f64().unwrap() <= 1.0, "{s}");
+    assert_eq!(
+        r["detection_rate"].as_f64().unwrap(),
+        1.0,
+        "{}",
+        r["detection_rate"]
+    );
+    assert_eq!(r["false_alarm_rate"].as_f64().unwrap(), 0.0);
+    assert_eq!(r["confident_wrong"], 0);
 }

@@ -758,7 +758,10 @@ impl OrderPlan {
                 let sh = opts.shaft_hz.unwrap_or(f64::NAN);
                 let from_lines =
                     lines_fundamental(&peaks, &known, base_hz, (lo, hi), k_max, df, |f| {
-                        !is_mains(f) && (f - sh).abs() > 0.3 * df && (f - 2.0 * sh).abs() > 0.3 * df
+                        // (`!(… <= …)`: a shaft frequency not given, NaN, names nothing.)
+                        !is_mains(f)
+                            && !((f - sh).abs() <= 0.3 * df)
+                            && !((f - 2.0 * sh).abs() <= 0.3 * df)
                     });
                 let (outcome, bf, bv) = match from_lines {
                     Some(fl) if (fl / base_hz - 1.0).abs() > s => {
