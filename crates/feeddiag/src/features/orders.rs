@@ -952,6 +952,12 @@ pub struct CombPeak {
     pub statistic: f64,
     /// The significance threshold (10⁻³ over the whole search).
     pub threshold: f64,
+    /// The statistic without each window's [`ROBUST_DROP`] largest terms.
+    pub robust_statistic: f64,
+    /// Its threshold: the χ² point with `2·(K − 2)·W` degrees of freedom at the same
+    /// level (the sum of the smallest `K − 2` of `K` terms lies below a sum of `K − 2`,
+    /// so noise exceeds it less often still).
+    pub robust_threshold: f64,
     /// The median statistic over the searched frequencies (what noise alone gives).
     pub median_statistic: f64,
     /// Windows summed.
@@ -963,11 +969,15 @@ pub struct CombPeak {
 }
 
 impl CombPeak {
-    /// Whether the comb's maximum is significant.
+    /// Whether the comb's maximum is significant, and not by two lines alone (its
+    /// robust statistic too).
     pub fn significant(&self) -> bool {
-        self.statistic > self.threshold
+        self.statistic > self.threshold && self.robust_statistic > self.robust_threshold
     }
 }
+
+/// Terms per window that [`CombPeak::robust_statistic`] leaves out.
+pub const ROBUST_DROP: usize = 2;
 
 impl OrderPlan {
     /// The phase-free comb `S(f) = Σ_w Σ_k min(|X_w(k·f)|²/σ_k²(f), 20)` over the
@@ -982,7 +992,10 @@ impl OrderPlan {
     /// (2) instead, so that every frequency is held to the same number of terms. The
     /// threshold is the χ² point with `2·K·W` degrees of freedom at 10⁻³ divided by the
     /// independent frequencies searched (`(hi − lo)·K/df`): the capped statistic lies
-    /// below the χ² variable, so noise exceeds it with probability below 10⁻³.
+    /// below the χ² variable, so noise exceeds it with probability below 10⁻³. Over a
+    /// range this wide two foreign lines fall on two orders of some frequency often
+    /// enough, so the peak is also held to [`CombPeak::robust_statistic`] (each
+    /// window's two largest terms left out).
     ///
     /// # Errors
     /// [`SignalError`] for a window of another length than planned.
@@ -1120,16 +1133,45 @@ impl OrderPlan {
         let (bf, _) = golden_max((f1 - step).max(lo), (f1 + step).min(hi), 16, &mut |f| {
             comb(f).1
         });
-        let bv = comb(bf).0.max(comb(f1).0.min(top));
+        let bv = comb(bf).0;
+        // Without each window's two largest terms: two foreign lines that happen to sit
+        // on two orders of some frequency in a wide range make no comb.
+        let robust: f64 = cleaned_all
+            .iter()
+            .zip(&floors)
+            .zip(&knowns)
+            .map(|((c, floor), known)| {
+                let mut t: Vec<f64> = (1..=orders)
+                    .map(|k| {
+                        let fk = f64::from(k) * bf;
+                        if fk >= nyq - 2.0 * df || known.iter().any(|&g| (fk - g).abs() <= 2.0 * df)
+                        {
+                            return 2.0;
+                        }
+                        let i = ((fk / df).round() as usize).min(floor.len() - 1);
+                        let (re, im) = self.line(c, 0.0, fk, fs);
+                        ((re * re + im * im) / floor[i].max(f64::MIN_POSITIVE)).min(COMB_CAP)
+                    })
+                    .collect();
+                t.sort_by(f64::total_cmp);
+                t.iter()
+                    .take(t.len().saturating_sub(ROBUST_DROP))
+                    .sum::<f64>()
+            })
+            .sum();
         let mut caps: Vec<f64> = values.iter().map(|v| v.1).collect();
         let mid = caps.len() / 2;
         let median = *caps.select_nth_unstable_by(mid, f64::total_cmp).1;
         let looks = ((hi - lo) * k_max / df).max(1.0);
-        let dof = 2.0 * k_max * windows.len().max(1) as f64;
+        let w = windows.len().max(1) as f64;
+        let dof = 2.0 * k_max * w;
+        let kept = (k_max - ROBUST_DROP as f64).max(1.0);
         Ok(CombPeak {
             hz: bf,
             statistic: bv,
             threshold: crate::numeric::gamma::chi2_isf(dof, 1e-3 / looks),
+            robust_statistic: robust,
+            robust_threshold: crate::numeric::gamma::chi2_isf(2.0 * kept * w, 1e-3 / looks),
             median_statistic: median,
             windows: windows.len(),
             orders,

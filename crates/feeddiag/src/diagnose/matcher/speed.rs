@@ -21,8 +21,12 @@
 //! (12–20 rad/s for the shipped one), so the comb of `f/2` or `2f` cannot win over `f`'s
 //! within it. The speed is `ω = 2π·f/BPFO(1 Hz)`; the diagnosis then measures the
 //! orders with the ordinary ±3 % search about it. A maximum below the threshold (χ²
-//! with `2·8·W` degrees of freedom at 10⁻³ over the independent frequencies searched)
-//! is a refusal: no defect comb, so no speed — the caller must give it.
+//! with `2·8·W` degrees of freedom at 10⁻³ over the independent frequencies searched),
+//! or one that is significant only by its two strongest orders (two foreign lines fall
+//! on two orders of some frequency in so wide a range often enough: measured, eval
+//! seed 9223, pink noise + 2 tones, 9 of 200 healthy records got a speed and 3 were
+//! called defective before this), is a refusal: no defect comb, so no speed — the
+//! caller must give it.
 //!
 //! What it cannot tell: slip from speed (the speed reported is the one the defect's
 //! lines imply, as `implied_speed_rad_s` is); a foreign harmonic family whose
@@ -95,7 +99,7 @@ pub enum SpeedError {
     },
     /// No significant comb: a healthy bearing, or a defect too weak (module
     /// documentation).
-    #[error("no defect lines in it: the comb of BPFO orders peaks at {best_hz:.3} Hz with {statistic:.1}, below the {threshold:.1} that the lines of a defect would exceed, over the BPFO of {low_rad_s:.2}–{high_rad_s:.2} rad/s (a healthy bearing's lines are below the noise, and this machine shows no shaft line): the speed cannot be estimated from the record")]
+    #[error("no defect lines in it: the comb of BPFO orders peaks at {best_hz:.3} Hz with {statistic:.1} (threshold {threshold:.1}), {robust:.1} without its two strongest orders (threshold {robust_threshold:.1}) — a defect's comb exceeds both — over the BPFO of {low_rad_s:.2}–{high_rad_s:.2} rad/s (a healthy bearing's lines are below the noise, and this machine shows no shaft line): the speed cannot be estimated from the record")]
     Unobservable {
         /// Where the comb was best, Hz.
         best_hz: f64,
@@ -103,6 +107,10 @@ pub enum SpeedError {
         statistic: f64,
         /// The threshold.
         threshold: f64,
+        /// The statistic without each window's two largest terms.
+        robust: f64,
+        /// Its threshold.
+        robust_threshold: f64,
         /// Speed range searched, rad/s.
         low_rad_s: f64,
         /// Speed range searched, rad/s.
@@ -167,6 +175,8 @@ impl Matcher {
                 best_hz: peak.hz,
                 statistic: peak.statistic,
                 threshold: peak.threshold,
+                robust: peak.robust_statistic,
+                robust_threshold: peak.robust_threshold,
                 low_rad_s: s_lo,
                 high_rad_s: s_hi,
             });
