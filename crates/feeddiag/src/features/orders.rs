@@ -44,7 +44,15 @@
 //!   is significant and fits significantly better than at the kinematic BPFO (so a
 //!   record at the exact speed is measured where the library's entries were, and a
 //!   search cannot pick noise peaks), and a best comb beyond the tolerance is reported
-//!   ([`SearchOutcome::Beyond`]) rather than used;
+//!   ([`SearchOutcome::Beyond`]) rather than used. The capped comb is flat wherever its
+//!   strong orders stay within their main lobes, so its maximum may sit anywhere on that
+//!   plateau (on the doubled range's edge, or barely above the kinematic BPFO's value
+//!   when two orders make it); so the strong lines (below) that lie on two or more orders
+//!   of one fundamental in the doubled range, one of them more than half a bin off its
+//!   kinematic order, place the comb themselves: beyond the tolerance it is `Beyond`
+//!   whatever the comb statistic, within it `Found` when the comb there is significant;
+//!   a tacholess record is searched over a whole speed range by
+//!   [`OrderPlan::comb_search`];
 //! - find the excitation (the strongest strong line in a band, not an order line unless
 //!   ten times its neighbouring orders) when it is not given;
 //! - find the strong narrow lines that are not the defect's ([`super::floor`]: 20 dB
@@ -758,10 +766,10 @@ impl OrderPlan {
                 let sh = opts.shaft_hz.unwrap_or(f64::NAN);
                 let from_lines =
                     lines_fundamental(&peaks, &known, base_hz, (lo, hi), k_max, df, |f| {
-                        // (`!(… <= …)`: a shaft frequency not given, NaN, names nothing.)
-                        !is_mains(f)
-                            && !((f - sh).abs() <= 0.3 * df)
-                            && !((f - 2.0 * sh).abs() <= 0.3 * df)
+                        // A shaft frequency not given (NaN) names nothing.
+                        let shaft = sh.is_finite()
+                            && ((f - sh).abs() <= 0.3 * df || (f - 2.0 * sh).abs() <= 0.3 * df);
+                        !is_mains(f) && !shaft
                     });
                 let (outcome, bf, bv) = match from_lines {
                     Some(fl) if (fl / base_hz - 1.0).abs() > s => {

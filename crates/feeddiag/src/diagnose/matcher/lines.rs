@@ -28,11 +28,18 @@
 //! `slip_percent` is `100·(f/f_kin − 1)`: it cannot tell a speed error from slip; a
 //! tachometer or the shaft's own line can.
 //!
-//! Beyond the search range (a comb whose best point lies between ±3 % and ±6 %), the
-//! lines are measured at the kinematic BPFO and the estimate is `no_match`, with a
-//! warning naming the speed given and the one the lines imply. Beyond ±6 %, or for a
-//! defect too weak to make a significant comb, nothing is found: the record is matched
-//! at the kinematic BPFO as given.
+//! Beyond the search range (a comb whose best point lies between ±3 % and ±6 %, or two
+//! or more strong lines on the orders of one fundamental there), the lines are measured
+//! at the kinematic BPFO and the estimate is `no_match`, with a warning naming the speed
+//! given and the one the lines imply. Beyond ±6 %, or for a defect too weak to make a
+//! significant comb, nothing is found: the record is matched at the kinematic BPFO as
+//! given; a lone strong line within ±6 % of an order masks it with a warning that names
+//! the speed it would imply if it were the defect's. Measured (eval, 20 dB, the speed
+//! 5 % off, fresh seed 9212, 200 defects): before the strong lines' comb, 171 `no_match`
+//! with the speed warning and 29 called healthy with their own lines taken for foreign;
+//! with it, 200 of 200 `no_match` with the speed warning.
+//!
+//! Without any speed, [`super::speed`] estimates it from the defect's comb (tacholess).
 //!
 //! # Lines that are not the defect's
 //! Strong narrow lines (20 dB above their local floor) up to a dozen bins beyond the
