@@ -69,10 +69,13 @@ fn csv_with_operating_point_flags() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("outside the library's grid"), "{err}");
 
-    // Without the operating point: a message naming the flags.
-    let (code, _, err) = feeddiag(&["diagnose", f, "--fs", "10000", "--library", LIB]);
-    assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--freq"), "{err}");
+    // Without the operating point: the excitation looked for and the speed estimated
+    // from the defect's lines (issue 12b, tacholess; a healthy record's is refused,
+    // tests/field.rs), both said.
+    let (code, out, err) = feeddiag(&["diagnose", f, "--fs", "10000", "--library", LIB]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("no excitation frequency given"), "{out}");
+    assert!(out.contains("estimated from the defect's lines"), "{out}");
 
     // Text output.
     let mut text = vec!["diagnose", f, "--fs", "10000", "--library", LIB];

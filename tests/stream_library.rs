@@ -265,8 +265,14 @@ fn operating_point_from_mcap_metadata() {
     flags.extend(["--quantity", "displacement"]);
     let (code, with_flags, err) = feeddiag(&flags);
     assert_eq!(code, 0, "{err}");
-    let bare: Value = serde_json::from_str(&bare).unwrap();
-    let with_flags: Value = serde_json::from_str(&with_flags).unwrap();
+    let mut bare: Value = serde_json::from_str(&bare).unwrap();
+    let mut with_flags: Value = serde_json::from_str(&with_flags).unwrap();
+    // Where the speed came from differs, and says so; the rest is the same.
+    assert_eq!(bare["speed_source"], "metadata");
+    assert_eq!(with_flags["speed_source"], "given");
+    for v in [&mut bare, &mut with_flags] {
+        v.as_object_mut().unwrap().remove("speed_source");
+    }
     assert_close(&bare, &with_flags, "metadata vs flags");
     assert_eq!(bare["operating_point"]["speed_rad_s"], 16.0);
     assert_eq!(bare["operating_point"]["excitation_hz"], 120.0);
@@ -282,7 +288,9 @@ fn operating_point_from_mcap_metadata() {
     assert_eq!(lines.len(), 6);
     assert_close(&Value::from(&lines[..5]), &bare["windows"], "stream mcap");
 
-    // Without metadata (CSV) and without flags: refused, naming the flags.
+    // Without metadata (CSV) and without flags: the speed is estimated from the
+    // defect's lines (issue 12b, tacholess; tests/field.rs has the refusal of a healthy
+    // record), the length as with the metadata.
     let (x, _) = read(Path::new(mcap));
     let mut csv = String::from("x\n");
     for v in &x {
@@ -291,14 +299,32 @@ fn operating_point_from_mcap_metadata() {
     let csv_path = dir.path().join("x.csv");
     std::fs::write(&csv_path, csv).unwrap();
     let csv_path = csv_path.to_str().unwrap();
-    let (code, out, err) = feeddiag(&["diagnose", csv_path, "--fs", "10000", "--library", LIB]);
+    let (code, out, err) = feeddiag(&[
+        "diagnose",
+        csv_path,
+        "--fs",
+        "10000",
+        "--library",
+        LIB,
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let d: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(d["speed_source"], "estimated", "{d}");
+    let w = d["speed_estimate"]["speed_rad_s"].as_f64().unwrap();
+    assert!((w / 16.0 - 1.0).abs() < 0.005, "{w}");
+    let l = &d["length_mm"];
+    assert!(
+        l["low"].as_f64().unwrap() <= 4.0 && 4.0 <= l["high"].as_f64().unwrap(),
+        "{l}"
+    );
+    // A stream cannot estimate it (it is set up before a sample is read): refused,
+    // naming the flag.
+    let (code, out, err) = feeddiag(&["stream", "--library", LIB, "--fs", "10000"]);
     assert_eq!(code, 2, "{err}");
     assert!(out.is_empty(), "{out}");
-    assert!(err.contains("x.csv"), "{err}");
     assert!(err.contains("operating point is incomplete"), "{err}");
-    for flag in ["--speed", "--freq", "--force"] {
-        assert!(err.contains(flag), "{flag}: {err}");
-    }
+    assert!(err.contains("--speed"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
 

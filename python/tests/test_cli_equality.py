@@ -9,8 +9,17 @@ import feeddiag
 from conftest import EXAMPLE, HEALTHY, LIBRARY, data_dir
 
 
+def library_doc(doc):
+    """The CLI's library diagnosis without where its speed came from (`speed_source`,
+    `speed_estimate`: the command line's, which can estimate it from the record; the
+    binding takes it as given or from the metadata)."""
+    doc.pop("speed_source", None)
+    doc.pop("speed_estimate", None)
+    return doc
+
+
 def test_library_diagnosis_equals_cli(cli, library):
-    want = cli("diagnose", EXAMPLE, "--library", LIBRARY, "--json")
+    want = library_doc(cli("diagnose", EXAMPLE, "--library", LIBRARY, "--json"))
     got = library.diagnose(feeddiag.read_record(EXAMPLE))
     assert got == want
     # The README's contract keys, for the record.
@@ -19,13 +28,13 @@ def test_library_diagnosis_equals_cli(cli, library):
 
 
 def test_library_diagnosis_of_healthy_and_given_operating_point(cli, library):
-    want = cli("diagnose", HEALTHY, "--library", LIBRARY, "--json")
+    want = library_doc(cli("diagnose", HEALTHY, "--library", LIBRARY, "--json"))
     assert library.diagnose(feeddiag.read_record(HEALTHY)) == want
     # The operating point given instead of taken from the metadata.
-    want = cli(
+    want = library_doc(cli(
         "diagnose", EXAMPLE, "--library", LIBRARY, "--speed", "16", "--freq", "120",
         "--force", "50", "--quantity", "displacement", "--json",
-    )
+    ))
     got = library.diagnose(
         feeddiag.read_record(EXAMPLE), speed_rad_s=16, freq_hz=120, force_n=50,
         quantity="displacement",
