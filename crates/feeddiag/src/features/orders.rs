@@ -44,7 +44,15 @@
 //!   is significant and fits significantly better than at the kinematic BPFO (so a
 //!   record at the exact speed is measured where the library's entries were, and a
 //!   search cannot pick noise peaks), and a best comb beyond the tolerance is reported
-//!   ([`SearchOutcome::Beyond`]) rather than used;
+//!   ([`SearchOutcome::Beyond`]) rather than used. The capped comb is flat wherever its
+//!   strong orders stay within their main lobes, so its maximum may sit anywhere on that
+//!   plateau (on the doubled range's edge, or barely above the kinematic BPFO's value
+//!   when two orders make it); so the strong lines (below) that lie on two or more orders
+//!   of one fundamental in the doubled range, one of them more than half a bin off its
+//!   kinematic order, place the comb themselves: beyond the tolerance it is `Beyond`
+//!   whatever the comb statistic, within it `Found` when the comb there is significant;
+//!   a tacholess record is searched over a whole speed range by
+//!   [`OrderPlan::comb_search`];
 //! - find the excitation (the strongest strong line in a band, not an order line unless
 //!   ten times its neighbouring orders) when it is not given;
 //! - find the strong narrow lines that are not the defect's ([`super::floor`]: 20 dB
@@ -404,6 +412,92 @@ pub const MAINS_TOLERANCE_HZ: f64 = 0.1;
 /// Strong lines examined at most.
 const MAX_PEAKS: usize = 32;
 
+/// Whether `f` (Hz) is within [`MAINS_TOLERANCE_HZ`] of one of the first 20 harmonics
+/// of 50 Hz or 60 Hz.
+fn is_mains(f: f64) -> bool {
+    (1..=20).any(|m| {
+        let m = f64::from(m);
+        (f - 50.0 * m).abs() <= MAINS_TOLERANCE_HZ || (f - 60.0 * m).abs() <= MAINS_TOLERANCE_HZ
+    })
+}
+
+/// A line this close to the order of a fundamental counts as on it, bins (the strong
+/// lines are refined to a few hundredths of a bin).
+const LINE_ON_ORDER_BINS: f64 = 0.3;
+
+/// The common fundamental of the strong lines `peaks` (frequency, amplitude), if two or
+/// more of them (not within two bins of a `known` line, and passing `candidate`) lie on
+/// orders `1..=k_max + 1` of one fundamental in `range` and at least one of them is more
+/// than a bin off its order of `base_hz` (lines on the kinematic orders say nothing about
+/// another fundamental). The fundamental is the least-squares fit `Σ m f / Σ m²` over
+/// its lines; the family with the most lines wins, then the strongest. `df` is the bin.
+fn lines_fundamental(
+    peaks: &[(f64, f64)],
+    known: &[f64],
+    base_hz: f64,
+    range: (f64, f64),
+    k_max: f64,
+    df: f64,
+    candidate: impl Fn(f64) -> bool,
+) -> Option<f64> {
+    let cand: Vec<(f64, f64)> = peaks
+        .iter()
+        .copied()
+        .filter(|&(f, a)| {
+            f.is_finite()
+                && a.is_finite()
+                && f < (k_max + 1.5) * range.1
+                && known.iter().all(|&g| (f - g).abs() > 2.0 * df)
+                && candidate(f)
+        })
+        .collect();
+    let tol = LINE_ON_ORDER_BINS * df;
+    // The lines on orders of `g`: (order, frequency, amplitude), one per order (the
+    // nearest).
+    let support = |g: f64| -> Vec<(f64, f64, f64)> {
+        let mut s: Vec<(f64, f64, f64)> = Vec::new();
+        for &(f, a) in &cand {
+            let m = (f / g).round();
+            if m < 1.0 || m > k_max + 1.0 || (f - m * g).abs() > tol {
+                continue;
+            }
+            match s.iter_mut().find(|e| e.0 == m) {
+                Some(e) if (f - m * g).abs() < (e.1 - m * g).abs() => *e = (m, f, a),
+                Some(_) => {}
+                None => s.push((m, f, a)),
+            }
+        }
+        s
+    };
+    let mut best: Option<(usize, f64, f64)> = None;
+    for &(f, _) in &cand {
+        for k in 1..=(k_max as u32 + 1) {
+            let g0 = f / f64::from(k);
+            if !(range.0..=range.1).contains(&g0) {
+                continue;
+            }
+            let s0 = support(g0);
+            if s0.len() < 2 {
+                continue;
+            }
+            let g = s0.iter().map(|e| e.0 * e.1).sum::<f64>()
+                / s0.iter().map(|e| e.0 * e.0).sum::<f64>();
+            let s1 = support(g);
+            if s1.len() < 2 || !(range.0..=range.1).contains(&g) {
+                continue;
+            }
+            if !s1.iter().any(|e| (e.1 - e.0 * base_hz).abs() > 0.5 * df) {
+                continue;
+            }
+            let strength: f64 = s1.iter().map(|e| e.2).sum();
+            if best.is_none_or(|(n, _, a)| s1.len() > n || (s1.len() == n && strength > a)) {
+                best = Some((s1.len(), g, strength));
+            }
+        }
+    }
+    best.map(|(_, g, _)| g)
+}
+
 /// Golden-section maximisation of `g` on `[a, b]`.
 fn golden_max(mut a: f64, mut b: f64, iters: usize, g: &mut dyn FnMut(f64) -> f64) -> (f64, f64) {
     let r = 0.5 * (5f64.sqrt() - 1.0);
@@ -662,6 +756,39 @@ impl OrderPlan {
                 } else {
                     SearchOutcome::Kinematic
                 };
+                // The strong lines themselves: two or more on the orders of one
+                // fundamental in the doubled range, off the kinematic orders, are the
+                // defect's comb. The capped comb is flat over the span where its strong
+                // orders stay within their main lobes, so its maximum can sit anywhere
+                // on that plateau (on the range's edge, or where only two orders make
+                // it barely better than the kinematic BPFO, whose main lobes still hold
+                // them); the lines' own frequencies place it to a fraction of a bin.
+                let sh = opts.shaft_hz.unwrap_or(f64::NAN);
+                let from_lines =
+                    lines_fundamental(&peaks, &known, base_hz, (lo, hi), k_max, df, |f| {
+                        // A shaft frequency not given (NaN) names nothing.
+                        let shaft = sh.is_finite()
+                            && ((f - sh).abs() <= 0.3 * df || (f - 2.0 * sh).abs() <= 0.3 * df);
+                        !is_mains(f) && !shaft
+                    });
+                let (outcome, bf, bv) = match from_lines {
+                    Some(fl) if (fl / base_hz - 1.0).abs() > s => {
+                        // Beyond the search: no size at any comb statistic (a wrong speed
+                        // makes the defect's strong lines look foreign otherwise).
+                        (SearchOutcome::Beyond, fl, comb(fl))
+                    }
+                    Some(fl) if outcome != SearchOutcome::Found => {
+                        // Strong lines more than half a bin off the kinematic orders are
+                        // no noise to stay put against: significance alone moves it.
+                        let vl = comb(fl);
+                        if vl > threshold {
+                            (SearchOutcome::Found, fl, vl)
+                        } else {
+                            (outcome, bf, bv)
+                        }
+                    }
+                    _ => (outcome, bf, bv),
+                };
                 fundamental = Fundamental {
                     kinematic_hz: base_hz,
                     hz: if outcome == SearchOutcome::Found {
@@ -701,9 +828,8 @@ impl OrderPlan {
         if opts.foreign_lines {
             let sh = opts.shaft_hz.unwrap_or(f64::NAN);
             let named = |f: f64| -> LineKind {
-                let mains = |h: f64| (f - h).abs() <= MAINS_TOLERANCE_HZ;
                 let near = |h: f64| (f - h).abs() <= 0.3 * df;
-                if (1..=20).any(|m| mains(50.0 * f64::from(m)) || mains(60.0 * f64::from(m))) {
+                if is_mains(f) {
                     LineKind::Mains
                 } else if near(sh) || near(2.0 * sh) {
                     LineKind::Shaft
@@ -820,6 +946,244 @@ impl OrderPlan {
             noise,
             global_noise,
             lines,
+        })
+    }
+}
+
+/// The best comb of a wide search ([`OrderPlan::comb_search`]): where the defect's
+/// lines are, when nothing says where to look (a record without a speed).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CombPeak {
+    /// The fundamental at the comb's maximum, Hz.
+    pub hz: f64,
+    /// The capped comb statistic there, summed over the windows.
+    pub statistic: f64,
+    /// The significance threshold (10⁻³ over the whole search).
+    pub threshold: f64,
+    /// The statistic without each window's [`ROBUST_DROP`] largest terms.
+    pub robust_statistic: f64,
+    /// Its threshold: the χ² point with `2·(K − 2)·W` degrees of freedom at the same
+    /// level (the sum of the smallest `K − 2` of `K` terms lies below a sum of `K − 2`,
+    /// so noise exceeds it less often still).
+    pub robust_threshold: f64,
+    /// The median statistic over the searched frequencies (what noise alone gives).
+    pub median_statistic: f64,
+    /// Windows summed.
+    pub windows: usize,
+    /// Orders per window.
+    pub orders: u32,
+    /// The excitation subtracted (given or found), Hz.
+    pub excitation_hz: Option<f64>,
+}
+
+impl CombPeak {
+    /// Whether the comb's maximum is significant, and not by two lines alone (its
+    /// robust statistic too).
+    pub fn significant(&self) -> bool {
+        self.statistic > self.threshold && self.robust_statistic > self.robust_threshold
+    }
+}
+
+/// Terms per window that [`CombPeak::robust_statistic`] leaves out.
+pub const ROBUST_DROP: usize = 2;
+
+impl OrderPlan {
+    /// The phase-free comb `S(f) = Σ_w Σ_k min(|X_w(k·f)|²/σ_k²(f), 20)` over the
+    /// `windows` (each of the planned length, at `fs`) and orders `1..=orders`, maximised
+    /// over `range` (Hz) on a grid of a fifth of a bin at the highest order and refined
+    /// by golden section. Before it, each window's mean and the first three harmonics of
+    /// the excitation (`excitation_hz`, else the strongest line in `excitation_band`
+    /// that is 20 dB above its floor, else none) are removed; `σ_k²(f)` is the local
+    /// floor ([`super::floor`]) at `k·f` where it stands above 1.5 × the global
+    /// estimate, else the global one (pink noise does not make a comb of its own). An
+    /// order within two bins of an excitation harmonic contributes its noise expectation
+    /// (2) instead, so that every frequency is held to the same number of terms. The
+    /// threshold is the χ² point with `2·K·W` degrees of freedom at 10⁻³ divided by the
+    /// independent frequencies searched (`(hi − lo)·K/df`): the capped statistic lies
+    /// below the χ² variable, so noise exceeds it with probability below 10⁻³. Over a
+    /// range this wide two foreign lines fall on two orders of some frequency often
+    /// enough, so the peak is also held to [`CombPeak::robust_statistic`] (each
+    /// window's two largest terms left out).
+    ///
+    /// # Errors
+    /// [`SignalError`] for a window of another length than planned.
+    pub fn comb_search(
+        &mut self,
+        windows: &[&[f64]],
+        fs: f64,
+        range: (f64, f64),
+        orders: u32,
+        excitation_hz: Option<f64>,
+        excitation_band: Option<(f64, f64)>,
+    ) -> Result<CombPeak, SignalError> {
+        let n = self.window.len();
+        let df = fs / n.max(1) as f64;
+        let nyq = 0.5 * fs;
+        let k_max = f64::from(orders.max(1));
+        let first = (1.0 / df).ceil().max(1.0) as usize;
+        let last = (n / 2).max(first + 1);
+        let (lo, hi) = range;
+        // Each window cleaned, with its floor σ² per bin up to the top order's reach.
+        let top_bin = (((k_max * hi + 4.0 * df) / df).ceil() as usize).min(last);
+        let mut cleaned_all: Vec<Vec<f64>> = Vec::with_capacity(windows.len());
+        let mut floors: Vec<Vec<f64>> = Vec::with_capacity(windows.len());
+        let mut knowns: Vec<Vec<f64>> = Vec::with_capacity(windows.len());
+        let mut used_exc = excitation_hz;
+        for x in windows {
+            let global = self.component_noise(x)?;
+            let g2 = global * global;
+            let mean = x.iter().sum::<f64>() / x.len().max(1) as f64;
+            let mut c: Vec<f64> = x.iter().map(|v| v - mean).collect();
+            self.power_of(&c)?;
+            let mut scratch = std::mem::take(&mut self.scratch);
+            let hi_bin = excitation_band
+                .map_or(top_bin, |(_, h)| {
+                    ((h * 1.02 / df).ceil() as usize).max(top_bin)
+                })
+                .min(last);
+            let bins =
+                super::floor::strong_peaks(&self.power, first, hi_bin, MAX_PEAKS, &mut scratch);
+            let peaks: Vec<f64> = bins.iter().map(|&i| i as f64 * df).collect();
+            let exc = excitation_hz.or_else(|| {
+                let (elo, ehi) = excitation_band?;
+                bins.iter()
+                    .copied()
+                    .filter(|&i| {
+                        let f = i as f64 * df;
+                        f >= elo * 0.98 && f <= ehi * 1.02
+                    })
+                    .max_by(|&a, &b| self.power[a].total_cmp(&self.power[b]))
+                    .map(|i| {
+                        let cf = i as f64 * df;
+                        golden_max(cf - 0.6 * df, cf + 0.6 * df, 24, &mut |f| {
+                            let (re, im) = self.line(&c, 0.0, f, fs);
+                            re * re + im * im
+                        })
+                        .0
+                    })
+            });
+            if used_exc.is_none() {
+                used_exc = exc;
+            }
+            let known: Vec<f64> = exc
+                .map(|e| {
+                    (1..=3)
+                        .map(|m| f64::from(m) * e)
+                        .filter(|&f| f > 2.0 * df && f < nyq - 2.0 * df)
+                        .collect()
+                })
+                .unwrap_or_default();
+            for &f in &known {
+                self.subtract(&mut c, f, fs);
+            }
+            self.power_of(&c)?;
+            let mut excl = known.clone();
+            excl.extend(peaks);
+            let floor: Vec<f64> = (0..=top_bin)
+                .map(|i| {
+                    let f = i as f64 * df;
+                    super::floor::local_floor(&self.power, df, f, &excl, first, last, &mut scratch)
+                        .map_or(g2, |p| {
+                            let l = p / (2.0 * std::f64::consts::LN_2);
+                            if l > 1.5 * g2 {
+                                l
+                            } else {
+                                g2
+                            }
+                        })
+                })
+                .collect();
+            self.scratch = scratch;
+            cleaned_all.push(c);
+            floors.push(floor);
+            knowns.push(known);
+        }
+        // (capped comb, Σ ln(1 + |X|²/σ²)): the capped one is flat where its strong
+        // orders stay within their main lobes; the logarithmic one peaks where the lines
+        // are, without one strong line ruling it.
+        let comb = |f: f64| -> (f64, f64) {
+            let (mut sum, mut logs) = (0.0, 0.0);
+            for ((c, floor), known) in cleaned_all.iter().zip(&floors).zip(&knowns) {
+                for k in 1..=orders {
+                    let fk = f64::from(k) * f;
+                    if fk >= nyq - 2.0 * df || known.iter().any(|&g| (fk - g).abs() <= 2.0 * df) {
+                        sum += 2.0;
+                        logs += 3f64.ln();
+                        continue;
+                    }
+                    let i = ((fk / df).round() as usize).min(floor.len() - 1);
+                    let (re, im) = self.line(c, 0.0, fk, fs);
+                    let z = (re * re + im * im) / floor[i].max(f64::MIN_POSITIVE);
+                    sum += z.min(COMB_CAP);
+                    logs += z.ln_1p();
+                }
+            }
+            (sum, logs)
+        };
+        let step = 0.2 * df / k_max;
+        let steps = (((hi - lo) / step).ceil() as usize).max(2);
+        let mut values: Vec<(f64, f64, f64)> = Vec::with_capacity(steps + 1);
+        let mut top = f64::NEG_INFINITY;
+        for i in 0..=steps {
+            let f = lo + (hi - lo) * i as f64 / steps as f64;
+            let (v, l) = comb(f);
+            values.push((f, v, l));
+            top = top.max(v);
+        }
+        // On the capped comb's plateau (within 1 of its maximum), the logarithmic
+        // comb's best, refined by golden section.
+        let (f1, _, _) = values
+            .iter()
+            .copied()
+            .filter(|v| v.1 >= top - 1.0)
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .unwrap_or((lo, top, 0.0));
+        let (bf, _) = golden_max((f1 - step).max(lo), (f1 + step).min(hi), 16, &mut |f| {
+            comb(f).1
+        });
+        let bv = comb(bf).0;
+        // Without each window's two largest terms: two foreign lines that happen to sit
+        // on two orders of some frequency in a wide range make no comb.
+        let robust: f64 = cleaned_all
+            .iter()
+            .zip(&floors)
+            .zip(&knowns)
+            .map(|((c, floor), known)| {
+                let mut t: Vec<f64> = (1..=orders)
+                    .map(|k| {
+                        let fk = f64::from(k) * bf;
+                        if fk >= nyq - 2.0 * df || known.iter().any(|&g| (fk - g).abs() <= 2.0 * df)
+                        {
+                            return 2.0;
+                        }
+                        let i = ((fk / df).round() as usize).min(floor.len() - 1);
+                        let (re, im) = self.line(c, 0.0, fk, fs);
+                        ((re * re + im * im) / floor[i].max(f64::MIN_POSITIVE)).min(COMB_CAP)
+                    })
+                    .collect();
+                t.sort_by(f64::total_cmp);
+                t.iter()
+                    .take(t.len().saturating_sub(ROBUST_DROP))
+                    .sum::<f64>()
+            })
+            .sum();
+        let mut caps: Vec<f64> = values.iter().map(|v| v.1).collect();
+        let mid = caps.len() / 2;
+        let median = *caps.select_nth_unstable_by(mid, f64::total_cmp).1;
+        let looks = ((hi - lo) * k_max / df).max(1.0);
+        let w = windows.len().max(1) as f64;
+        let dof = 2.0 * k_max * w;
+        let kept = (k_max - ROBUST_DROP as f64).max(1.0);
+        Ok(CombPeak {
+            hz: bf,
+            statistic: bv,
+            threshold: crate::numeric::gamma::chi2_isf(dof, 1e-3 / looks),
+            robust_statistic: robust,
+            robust_threshold: crate::numeric::gamma::chi2_isf(2.0 * kept * w, 1e-3 / looks),
+            median_statistic: median,
+            windows: windows.len(),
+            orders,
+            excitation_hz: used_exc,
         })
     }
 }
