@@ -89,6 +89,8 @@ pub struct OrderPlan {
     spectrum: AmplitudeSpectrumPlan,
     scratch: Vec<f64>,
     power: Vec<f64>,
+    /// Tapered samples ([`OrderPlan::taper`]) of [`OrderPlan::measure`]'s searches.
+    tapered: Vec<f64>,
 }
 
 /// Samples after which the phasor recurrence is re-seeded from `sin_cos` (keeps the
@@ -115,6 +117,7 @@ impl OrderPlan {
             spectrum: AmplitudeSpectrumPlan::new(n, sample_rate_hz, WindowKind::Hann)?,
             scratch: Vec::with_capacity(n / 2 + 1),
             power: Vec::with_capacity(n / 2 + 1),
+            tapered: Vec::with_capacity(n),
         })
     }
 
@@ -150,23 +153,57 @@ impl OrderPlan {
         self.window.is_empty()
     }
 
-    /// The complex line at `f_hz`: `2/Σw · Σ w_n (x_n − x̄) e^{−2πi f n/fs}`.
+    /// The complex line at `f_hz`: `2/Σw · Σ w_n (x_n − x̄) e^{−2πi f n/fs}`
+    /// ([`dft_lanes`] on the window tapered as it is read).
     fn line(&self, x: &[f64], mean: f64, f_hz: f64, fs: f64) -> (f64, f64) {
-        let theta = -2.0 * std::f64::consts::PI * f_hz / fs;
-        let (s1, c1) = theta.sin_cos();
-        let (mut re, mut im) = (0.0, 0.0);
-        for (block, (xs, ws)) in x.chunks(RESEED).zip(self.window.chunks(RESEED)).enumerate() {
-            let (mut s, mut c) = (theta * (block * RESEED) as f64).sin_cos();
-            for (&xi, &wi) in xs.iter().zip(ws) {
-                let v = wi * (xi - mean);
-                re += v * c;
-                im += v * s;
-                let c2 = c * c1 - s * s1;
-                s = s * c1 + c * s1;
-                c = c2;
-            }
-        }
+        let v = Samples::Raw {
+            x,
+            w: &self.window,
+            mean,
+        };
+        self.line_of(v, f_hz, fs)
+    }
+
+    /// The complex line at `f_hz` of samples `v` at rate `fs`.
+    fn line_of(&self, v: Samples<'_>, f_hz: f64, fs: f64) -> (f64, f64) {
+        let theta = [-2.0 * std::f64::consts::PI * f_hz / fs];
+        let ([re], [im]) = dft_lanes(v, &theta);
         (re * self.gain, im * self.gain)
+    }
+
+    /// The taper applied once, for many lines of the same samples: `w_n (x_n − x̄)`
+    /// into `out` (the very values [`OrderPlan::line`] forms as it reads, so a line of
+    /// the tapered samples is bit for bit the line of the raw ones).
+    fn taper(&self, x: &[f64], mean: f64, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(
+            x.iter()
+                .zip(&self.window)
+                .map(|(&xi, &wi)| wi * (xi - mean)),
+        );
+    }
+
+    /// The complex lines at the frequencies `f_hz` of samples `v` at rate `fs`, into
+    /// `out` (cleared first): [`dft_lanes`] over up to [`LANES`] frequencies per pass
+    /// over the samples; each line is bit for bit [`OrderPlan::line`]'s.
+    fn lines_at(&self, v: Samples<'_>, f_hz: &[f64], fs: f64, out: &mut Vec<(f64, f64)>) {
+        out.clear();
+        let mut rest = f_hz;
+        while !rest.is_empty() {
+            let (re, im): (Vec<f64>, Vec<f64>) = match rest.len() {
+                1 => lanes::<1>(v, rest, fs),
+                2 => lanes::<2>(v, rest, fs),
+                _ => lanes::<LANES>(v, rest, fs),
+            };
+            let take = re.len().min(rest.len());
+            out.extend(
+                re.iter()
+                    .zip(&im)
+                    .take(take)
+                    .map(|(&r, &i)| (r * self.gain, i * self.gain)),
+            );
+            rest = &rest[take..];
+        }
     }
 
     /// The lines of orders `1..=orders` of `base_hz` in window `x` sampled at `fs`,
@@ -239,14 +276,36 @@ impl OrderPlan {
     ) {
         out.clear();
         let df = fs / x.len().max(1) as f64;
+        // Which orders are measured, and which lines that takes (order 1's for the
+        // phase reference even when it is masked): all of them in one pass.
+        let state: Vec<(f64, bool, bool)> = (1..=orders)
+            .map(|k| {
+                let f = f64::from(k) * base_hz;
+                let masked = masks.iter().any(|&g| (f - g).abs() <= 2.0 * df);
+                let beyond = !(f.is_finite() && f > 0.0 && f < 0.5 * fs);
+                (f, masked, beyond)
+            })
+            .collect();
+        let wanted: Vec<f64> = state
+            .iter()
+            .enumerate()
+            .filter(|&(i, &(_, masked, beyond))| !beyond && (!masked || i == 0))
+            .map(|(_, &(f, _, _))| f)
+            .collect();
+        let mut xs = Vec::with_capacity(wanted.len());
+        let v = Samples::Raw {
+            x,
+            w: &self.window,
+            mean,
+        };
+        self.lines_at(v, &wanted, fs, &mut xs);
+        let mut xs = xs.into_iter();
         let mut phi1 = 0.0;
-        for k in 1..=orders {
-            let f = f64::from(k) * base_hz;
-            let masked = masks.iter().any(|&g| (f - g).abs() <= 2.0 * df);
-            let beyond = !(f.is_finite() && f > 0.0 && f < 0.5 * fs);
+        for (k, &(f, masked, beyond)) in (1..=orders).zip(&state) {
             if k == 1 && masked && !beyond {
-                let (re, im) = self.line(x, mean, f, fs);
-                phi1 = im.atan2(re);
+                if let Some((re, im)) = xs.next() {
+                    phi1 = im.atan2(re);
+                }
             }
             if masked || beyond {
                 out.push(OrderLine {
@@ -258,7 +317,7 @@ impl OrderPlan {
                 });
                 continue;
             }
-            let (re, im) = self.line(x, mean, f, fs);
+            let (re, im) = xs.next().unwrap_or((f64::NAN, f64::NAN));
             let amplitude = re.hypot(im);
             if k == 1 {
                 phi1 = im.atan2(re);
@@ -273,6 +332,104 @@ impl OrderPlan {
             });
         }
     }
+}
+
+/// Frequencies one pass of [`dft_lanes`] takes at most.
+/// (Four: with SSE2's two lanes per register, eight spill and cost more per line.)
+const LANES: usize = 4;
+
+/// Where [`dft_lanes`] reads its samples `v_n`.
+#[derive(Clone, Copy)]
+enum Samples<'a> {
+    /// Tapered as read: `v_n = w_n (x_n − mean)`.
+    Raw {
+        x: &'a [f64],
+        w: &'a [f64],
+        mean: f64,
+    },
+    /// Already tapered.
+    Tapered(&'a [f64]),
+}
+
+/// The order-line kernel: `Σ_n v_n e^{i θ_l n}` for each of `L` angles per sample
+/// `θ_l` (rad), as `(re, im)`.
+///
+/// Each lane runs a phasor recurrence: `e^{iθn}` advanced by one complex multiply per
+/// sample and re-seeded exactly (`sin_cos`) every [`RESEED`] samples, which bounds the
+/// rounding drift of the rotation (below 1e-13 relative: `tests` compare it with a
+/// compensated sum over exact phases). The lanes share each sample's load and are
+/// independent of one another, so the compiler can run them side by side (SIMD) where
+/// one recurrence is bound by its own latency; each lane does exactly the arithmetic of
+/// a lone recurrence, so a line is the same to the bit whatever lanes it shares a pass
+/// with.
+fn dft_lanes<const L: usize>(v: Samples<'_>, theta: &[f64; L]) -> ([f64; L], [f64; L]) {
+    let (mut s1, mut c1) = ([0.0; L], [0.0; L]);
+    for l in 0..L {
+        (s1[l], c1[l]) = theta[l].sin_cos();
+    }
+    let (mut re, mut im) = ([0.0; L], [0.0; L]);
+    let n = match v {
+        Samples::Raw { x, w, .. } => x.len().min(w.len()),
+        Samples::Tapered(t) => t.len(),
+    };
+    let mut start = 0;
+    while start < n {
+        let end = (start + RESEED).min(n);
+        let (mut s, mut c) = ([0.0; L], [0.0; L]);
+        for l in 0..L {
+            (s[l], c[l]) = (theta[l] * start as f64).sin_cos();
+        }
+        match v {
+            Samples::Raw { x, w, mean } => {
+                for (&xi, &wi) in x[start..end].iter().zip(&w[start..end]) {
+                    rotate(
+                        wi * (xi - mean),
+                        (&mut re, &mut im),
+                        (&mut s, &mut c),
+                        (&s1, &c1),
+                    );
+                }
+            }
+            Samples::Tapered(t) => {
+                for &vi in &t[start..end] {
+                    rotate(vi, (&mut re, &mut im), (&mut s, &mut c), (&s1, &c1));
+                }
+            }
+        }
+        start = end;
+    }
+    (re, im)
+}
+
+/// One sample `vi` of [`dft_lanes`]: accumulated at each lane's phasor `c + i s`, which
+/// then turns by `c1 + i s1`.
+#[inline(always)]
+fn rotate<const L: usize>(
+    vi: f64,
+    (re, im): (&mut [f64; L], &mut [f64; L]),
+    (s, c): (&mut [f64; L], &mut [f64; L]),
+    (s1, c1): (&[f64; L], &[f64; L]),
+) {
+    for l in 0..L {
+        re[l] += vi * c[l];
+        im[l] += vi * s[l];
+        let c2 = c[l] * c1[l] - s[l] * s1[l];
+        s[l] = s[l] * c1[l] + c[l] * s1[l];
+        c[l] = c2;
+    }
+}
+
+/// [`dft_lanes`] at the first `min(L, f_hz.len())` frequencies of `f_hz` (Hz) at the
+/// rate `fs`, the spare lanes at 0 Hz.
+fn lanes<const L: usize>(v: Samples<'_>, f_hz: &[f64], fs: f64) -> (Vec<f64>, Vec<f64>) {
+    let k = L.min(f_hz.len());
+    let mut theta = [0.0; L];
+    for (t, &f) in theta.iter_mut().zip(&f_hz[..k]) {
+        // As `OrderPlan::line` forms it (the same angle to the bit).
+        *t = -2.0 * std::f64::consts::PI * f / fs;
+    }
+    let (re, im) = dft_lanes(v, &theta);
+    (re[..k].to_vec(), im[..k].to_vec())
 }
 
 /// What a line that is not the defect's is.
@@ -494,14 +651,17 @@ impl OrderPlan {
             let bins =
                 super::floor::strong_peaks(&self.power, first, hi_bin, MAX_PEAKS, &mut scratch);
             self.scratch = scratch;
+            let mut tapered = std::mem::take(&mut self.tapered);
+            self.taper(cleaned, 0.0, &mut tapered);
             for i in bins {
                 let c = i as f64 * df;
                 let (f, a2) = golden_max(c - 0.6 * df, c + 0.6 * df, 24, &mut |f| {
-                    let (re, im) = self.line(cleaned, 0.0, f, fs);
+                    let (re, im) = self.line_of(Samples::Tapered(&tapered), f, fs);
                     re * re + im * im
                 });
                 peaks.push((f, a2.sqrt()));
             }
+            self.tapered = tapered;
         }
         // The excitation: given, or the strongest line in its band that is not an order
         // line (one near an order counts if ten times its neighbouring orders).
@@ -617,11 +777,18 @@ impl OrderPlan {
                 } else {
                     vec![g2; used.len()]
                 };
-                let comb = |f: f64| -> f64 {
-                    used.iter()
+                // The comb's lines: every used order in one pass over the samples,
+                // tapered once.
+                let mut tapered = std::mem::take(&mut self.tapered);
+                self.taper(cleaned, 0.0, &mut tapered);
+                let (mut freqs, mut xs) = (Vec::with_capacity(used.len()), Vec::new());
+                let mut comb = |f: f64| -> f64 {
+                    freqs.clear();
+                    freqs.extend(used.iter().map(|&k| k * f));
+                    self.lines_at(Samples::Tapered(&tapered), &freqs, fs, &mut xs);
+                    xs.iter()
                         .zip(&var)
-                        .map(|(&k, &v)| {
-                            let (re, im) = self.line(cleaned, 0.0, k * f, fs);
+                        .map(|(&(re, im), &v)| {
                             ((re * re + im * im) / v.max(f64::MIN_POSITIVE)).min(COMB_CAP)
                         })
                         .sum()
@@ -641,10 +808,11 @@ impl OrderPlan {
                     (best.0 - step).max(lo),
                     (best.0 + step).min(hi),
                     16,
-                    &mut |f| comb(f),
+                    &mut comb,
                 );
                 let (bf, bv) = if bv >= best.1 { (bf, bv) } else { best };
                 let kin = comb(base_hz);
+                self.tapered = tapered;
                 let looks = (2.0 * span * base_hz * kt / df).max(1.0);
                 let threshold =
                     crate::numeric::gamma::chi2_isf(2.0 * used.len() as f64, 1e-3 / looks);
@@ -965,6 +1133,80 @@ mod tests {
             assert!((0.6..1.6).contains(zk), "order {}: {zk}", k + 1);
         }
         assert!(zg[0] > 5.0, "{zg:?}");
+    }
+
+    /// `Σ w_n (x_n − x̄) e^{iθn}` by a compensated (Neumaier) sum over phases formed
+    /// exactly: `θ·n` as a product and its rounding error (`mul_add`), each term's
+    /// `sin_cos` corrected by that error.
+    fn exact_line(x: &[f64], w: &[f64], mean: f64, theta: f64) -> (f64, f64) {
+        let mut acc = [(0.0f64, 0.0f64); 2];
+        let mut add = |i: usize, t: f64| {
+            let (s, c) = &mut acc[i];
+            let u = *s + t;
+            *c += if s.abs() >= t.abs() {
+                (*s - u) + t
+            } else {
+                (t - u) + *s
+            };
+            *s = u;
+        };
+        for (i, (&xi, &wi)) in x.iter().zip(w).enumerate() {
+            let n = i as f64;
+            let p = theta * n;
+            let e = theta.mul_add(n, -p);
+            let (sp, cp) = p.sin_cos();
+            let v = wi * (xi - mean);
+            add(0, v * (cp - e * sp));
+            add(1, v * (sp + e * cp));
+        }
+        (acc[0].0 + acc[0].1, acc[1].0 + acc[1].1)
+    }
+
+    /// The kernel against the exact sum on a 1 s window at 10 kHz: a unit line at each
+    /// frequency over noise, 1, 2, 3 and 4 lanes per pass; relative error ≤ 1e-12 up to
+    /// 1.2 kHz (the orders of the shipped libraries lie below 200 Hz), and the same line
+    /// whatever lanes it shares a pass with.
+    #[test]
+    fn kernel_matches_exact_sum() {
+        let (fs, n) = (10_000.0, 10_000);
+        let plan = OrderPlan::new(n, fs).unwrap();
+        let mut g = crate::noise::Gaussian::new(77);
+        let freqs = [0.73, 14.1264, 28.2528, 56.5, 113.0, 119.97, 480.3, 1234.5];
+        let mut worst: f64 = 0.0;
+        for &f in &freqs {
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    3.0 + (2.0 * std::f64::consts::PI * f * i as f64 / fs + 0.7).cos()
+                        + 0.1 * g.sample()
+                })
+                .collect();
+            let mean = x.iter().sum::<f64>() / n as f64;
+            let theta = -2.0 * std::f64::consts::PI * f / fs;
+            let (er, ei) = exact_line(&x, &plan.window, mean, theta);
+            let (er, ei) = (er * plan.gain, ei * plan.gain);
+            let raw = Samples::Raw {
+                x: &x,
+                w: &plan.window,
+                mean,
+            };
+            let (re, im) = plan.line_of(raw, f, fs);
+            let rel = (re - er).hypot(im - ei) / er.hypot(ei);
+            assert!(rel <= 1e-12, "{f} Hz: {rel:e}");
+            worst = worst.max(rel);
+            // In a pass with other frequencies, tapered first: the same bits.
+            let mut tapered = Vec::new();
+            plan.taper(&x, mean, &mut tapered);
+            let mut out = Vec::new();
+            for lanes in 1..=4 {
+                let mut fl = vec![f];
+                fl.extend(freqs.iter().take(lanes - 1).map(|&h| h * 1.01));
+                plan.lines_at(Samples::Tapered(&tapered), &fl, fs, &mut out);
+                assert_eq!(out[0], (re, im), "{f} Hz in {lanes} lanes");
+                plan.lines_at(raw, &fl, fs, &mut out);
+                assert_eq!(out[0], (re, im), "{f} Hz in {lanes} lanes, raw");
+            }
+        }
+        eprintln!("worst relative error against the exact sum: {worst:e}");
     }
 
     #[test]
