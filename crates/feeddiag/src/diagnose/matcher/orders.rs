@@ -351,6 +351,12 @@ impl OrderModel {
     /// order k's line by k times its error δ (variance s² = σ_1²/|X_1|², capped at
     /// 1 rad²): the error k·δ·|Y_k| lies across Y_k, so Re gets k²s²·Im² and Im
     /// k²s²·Re² of the hypothesis' line. [`profile`] evaluates the same.
+    ///
+    /// The sum runs over the components in order, each formed when it is reached (a
+    /// component's partner, whose line its phase term needs, just before); once the
+    /// partial sum exceeds `bound` the rest cannot bring it back (every term is ≥ 0),
+    /// and the point is abandoned: `+∞`, with `yi`/`vi` incomplete. Below the bound the
+    /// value is the full sum, to the bit (`bound` = `+∞`: always).
     #[allow(clippy::too_many_arguments)]
     fn point_chi2(
         &self,
@@ -360,24 +366,31 @@ impl OrderModel {
         (yq, vq): (&[f64], &[f64]),
         mask: &[bool],
         (yi, vi): (&mut Vec<f64>, &mut Vec<f64>),
+        bound: f64,
     ) -> f64 {
-        let n = self.len();
+        let n = self.len().min(vq.len());
         yi.clear();
         vi.clear();
-        for (j, &vqj) in vq.iter().enumerate().take(n) {
-            let (mut yj, mut var) = (0.0, vqj);
+        // Component j of the point: the mix of the corners and its variance.
+        let component = |j: usize| -> (f64, f64) {
+            let (mut yj, mut var) = (0.0, vq[j]);
             for (c, &wc) in cs.iter().zip(w) {
                 yj += wc * c.y[j];
                 var += wc * (c.v[j] + c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
             }
-            yi.push(yj);
-            vi.push(var);
-        }
-        // The phase-reference term, per block (each block's first component is its
-        // order 1's amplitude, then (re, im) of orders 2, 3, ...).
+            (yj, var)
+        };
         let mut start = 0;
         let mut s2 = 1.0;
+        let mut chi2 = 0.0;
         for j in 0..n {
+            if yi.len() <= j {
+                let (y, v) = component(j);
+                yi.push(y);
+                vi.push(v);
+            }
+            // The phase-reference term, per block (each block's first component is its
+            // order 1's amplitude, then (re, im) of orders 2, 3, ...).
             if j == 0 || self.block[j] != self.block[j - 1] {
                 start = j;
                 let y1 = yi[j];
@@ -386,29 +399,31 @@ impl OrderModel {
                 } else {
                     1.0
                 };
-                continue;
-            }
-            // Only the raw displacement orders (where it was measured: tests/field.rs);
-            // the integrated and squared-envelope blocks keep their noise alone.
-            if !(self.raw_block[self.block[j]] && self.power[j] == 0) {
-                continue;
-            }
-            let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
-            let k = f64::from(self.order[j]);
-            if let Some(&yp) = yi.get(partner) {
-                if yp.is_finite() {
-                    vi[j] += k * k * s2 * yp * yp;
+            } else if self.raw_block[self.block[j]] && self.power[j] == 0 {
+                // Only the raw displacement orders (where it was measured:
+                // tests/field.rs); the integrated and squared-envelope blocks keep their
+                // noise alone.
+                let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
+                if partner < n && yi.len() <= partner {
+                    let (y, v) = component(partner);
+                    yi.push(y);
+                    vi.push(v);
+                }
+                let k = f64::from(self.order[j]);
+                if let Some(&yp) = yi.get(partner) {
+                    if yp.is_finite() {
+                        vi[j] += k * k * s2 * yp * yp;
+                    }
                 }
             }
-        }
-        let mut chi2 = 0.0;
-        for j in 0..n {
-            if !mask[j] {
-                continue;
-            }
-            let d = yq[j] - yi[j];
-            if d.is_finite() {
-                chi2 += d * d / vi[j].max(f64::MIN_POSITIVE);
+            if mask[j] {
+                let d = yq[j] - yi[j];
+                if d.is_finite() {
+                    chi2 += d * d / vi[j].max(f64::MIN_POSITIVE);
+                    if chi2 > bound {
+                        return f64::INFINITY;
+                    }
+                }
             }
         }
         chi2
@@ -668,7 +683,21 @@ impl OrderModel {
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
         let mut points: Vec<SearchPoint> = Vec::new();
         let (mut yi, mut vi): (Vec<f64>, Vec<f64>) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for &shape in shapes {
+        // What of the search is used: the least χ² (overall and per shape) and the
+        // points within the 95 % cut (below). A point whose χ² exceeds the 95 % point
+        // of χ²_dof, the least χ² so far plus `interval_chi2`, and its shape's least so
+        // far is none of these (the least only fall as the search goes on), so its sum
+        // is abandoned there (`point_chi2`): the same estimate, interval and shares.
+        let cut95 = chi2_isf(nu as f64, 0.05);
+        let mut least_so_far = f64::INFINITY;
+        // Dense (shape, depth node, length node) → class at the operating point.
+        let corners: Vec<Option<&ClassAt>> = shapes
+            .iter()
+            .flat_map(|&shape| (0..nd).flat_map(move |d| (0..nl).map(move |l| (shape, d, l))))
+            .map(|key| class_grid.get(&key).and_then(|&c| yc[c].as_ref()))
+            .collect();
+        for (si, &shape) in shapes.iter().enumerate() {
+            let mut shape_least = f64::INFINITY;
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
                     (
@@ -690,7 +719,7 @@ impl OrderModel {
                     let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
                         let l = (li + dl).min(nl - 1);
                         let d = (di + dd).min(nd - 1);
-                        class_grid.get(&(shape, d, l)).and_then(|&c| yc[c].as_ref())
+                        corners[(si * nd + d) * nl + l]
                     };
                     let (Some(c00), Some(c10), Some(c01), Some(c11)) =
                         (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
@@ -706,8 +735,20 @@ impl OrderModel {
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
-                    let chi2 =
-                        self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut yi, &mut vi));
+                    let bound = cut95
+                        .max(least_so_far + config.interval_chi2.max(0.0))
+                        .max(shape_least);
+                    let chi2 = self.point_chi2(
+                        &cs,
+                        &w,
+                        (gl, gd),
+                        (yq, vq),
+                        &mask,
+                        (&mut yi, &mut vi),
+                        bound,
+                    );
+                    least_so_far = least_so_far.min(chi2);
+                    shape_least = shape_least.min(chi2);
                     let length_mm = if nl > 1 {
                         grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
                     } else {
@@ -779,7 +820,7 @@ impl OrderModel {
                 // The 95 % set: every point the record does not reject (χ² with the model
                 // error below the 95 % point of χ²_dof), and at least those within
                 // `interval_chi2` of the least χ²; the estimate itself always.
-                let cut = chi2_isf(nu as f64, 0.05).max(d2_least + delta);
+                let cut = cut95.max(d2_least + delta);
                 let band: Vec<&SearchPoint> = points
                     .iter()
                     .filter(|p| {

@@ -163,8 +163,15 @@ impl OrderModel {
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     let mut ys = Vec::with_capacity(n);
                     let mut vs = Vec::with_capacity(n);
-                    let chi2 =
-                        self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut ys, &mut vs));
+                    let chi2 = self.point_chi2(
+                        &cs,
+                        &w,
+                        (gl, gd),
+                        (yq, vq),
+                        &mask,
+                        (&mut ys, &mut vs),
+                        f64::INFINITY,
+                    );
                     best_here = best_here.min(chi2);
                     if chi2 < least.0 {
                         let depth_mm = if nd > 1 {
