@@ -375,8 +375,9 @@ impl OrderModel {
         let component = |j: usize| -> (f64, f64) {
             let (mut yj, mut var) = (0.0, vq[j]);
             for (c, &wc) in cs.iter().zip(w) {
-                yj += wc * c.y[j];
-                var += wc * (c.v[j] + c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
+                let [y, vm, r2l, r2d] = c.packed[j];
+                yj += wc * y;
+                var += wc * (vm + gl * r2l + gd * r2d);
             }
             (yj, var)
         };
@@ -442,6 +443,25 @@ struct ClassAt {
     model: Vec<f64>,
     r2_length: Vec<f64>,
     r2_depth: Vec<f64>,
+    /// Per component, what the search reads of it side by side ([`ClassAt::pack`]).
+    packed: Vec<[f64; 4]>,
+}
+
+impl ClassAt {
+    /// Fill `packed`: per component `[y, v + model, r2_length, r2_depth]` (the sum
+    /// `v + model` is the one `point_chi2` would form first).
+    fn pack(&mut self) {
+        self.packed = (0..self.y.len())
+            .map(|j| {
+                [
+                    self.y[j],
+                    self.v[j] + self.model[j],
+                    self.r2_length[j],
+                    self.r2_depth[j],
+                ]
+            })
+            .collect();
+    }
 }
 
 /// One point of the (shape, length, depth) search.
@@ -605,6 +625,7 @@ impl OrderModel {
                 model: vec![0.0; n],
                 r2_length: vec![0.0; n],
                 r2_depth: vec![0.0; n],
+                packed: Vec::new(),
             };
             let mut best_w = -1.0;
             for &(s, ws) in &bs {
@@ -632,6 +653,7 @@ impl OrderModel {
                     }
                 }
             }
+            at.pack();
             yc.push(Some(at));
         }
         // χ² of the record against components `y` with component variances `var(j)`

@@ -96,6 +96,7 @@ impl OrderModel {
                 model: vec![0.0; n],
                 r2_length: vec![0.0; n],
                 r2_depth: vec![0.0; n],
+                packed: Vec::new(),
             };
             for &(s, ws) in &bs {
                 for &(e, we) in &be {
@@ -117,6 +118,7 @@ impl OrderModel {
                     }
                 }
             }
+            at.pack();
             yc.push(Some(at));
         }
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
