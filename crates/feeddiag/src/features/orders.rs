@@ -93,8 +93,10 @@ pub struct OrderPlan {
     tapered: Vec<f64>,
 }
 
-/// Samples after which the phasor recurrence is re-seeded from `sin_cos` (keeps the
-/// rounding drift of the rotation below 1e-13).
+/// Samples per block of the order-line kernel ([`dft_lanes`]) and of the synthesis of a
+/// subtracted line ([`OrderPlan::subtract`]): each block starts from phases formed
+/// exactly (`sin_cos`), which bounds the rounding drift of the recurrences (below 1e-13
+/// relative on a 1 s window at 10 kHz).
 const RESEED: usize = 512;
 
 impl OrderPlan {
@@ -166,8 +168,12 @@ impl OrderPlan {
 
     /// The complex line at `f_hz` of samples `v` at rate `fs`.
     fn line_of(&self, v: Samples<'_>, f_hz: f64, fs: f64) -> (f64, f64) {
-        let theta = [-2.0 * std::f64::consts::PI * f_hz / fs];
-        let ([re], [im]) = dft_lanes(v, &theta);
+        let theta = [angle(f_hz, fs)];
+        let ([re], [im]) = if above_quarter(f_hz, fs) {
+            dft_lanes::<1, true>(v, &theta)
+        } else {
+            dft_lanes::<1, false>(v, &theta)
+        };
         (re * self.gain, im * self.gain)
     }
 
@@ -188,21 +194,31 @@ impl OrderPlan {
     /// over the samples; each line is bit for bit [`OrderPlan::line`]'s.
     fn lines_at(&self, v: Samples<'_>, f_hz: &[f64], fs: f64, out: &mut Vec<(f64, f64)>) {
         out.clear();
-        let mut rest = f_hz;
-        while !rest.is_empty() {
-            let (re, im): (Vec<f64>, Vec<f64>) = match rest.len() {
-                1 => lanes::<1>(v, rest, fs),
-                2 => lanes::<2>(v, rest, fs),
-                _ => lanes::<LANES>(v, rest, fs),
-            };
-            let take = re.len().min(rest.len());
-            out.extend(
-                re.iter()
-                    .zip(&im)
-                    .take(take)
-                    .map(|(&r, &i)| (r * self.gain, i * self.gain)),
-            );
-            rest = &rest[take..];
+        out.resize(f_hz.len(), (f64::NAN, f64::NAN));
+        // The two forms of the recurrence (below and above fs/4) in passes of their own.
+        for high in [false, true] {
+            let idx: Vec<usize> = (0..f_hz.len())
+                .filter(|&i| above_quarter(f_hz[i], fs) == high)
+                .collect();
+            for chunk in idx.chunks(LANES) {
+                let mut theta = [0.0; LANES];
+                for (l, t) in theta.iter_mut().enumerate() {
+                    // Spare lanes repeat the first frequency.
+                    let f = f_hz[chunk[l.min(chunk.len() - 1)]];
+                    *t = angle(f, fs);
+                }
+                let (re, im) = match (chunk.len(), high) {
+                    (1, false) => widen(dft_lanes::<1, false>(v, &[theta[0]])),
+                    (1, true) => widen(dft_lanes::<1, true>(v, &[theta[0]])),
+                    (2, false) => widen(dft_lanes::<2, false>(v, &[theta[0], theta[1]])),
+                    (2, true) => widen(dft_lanes::<2, true>(v, &[theta[0], theta[1]])),
+                    (_, false) => dft_lanes::<LANES, false>(v, &theta),
+                    (_, true) => dft_lanes::<LANES, true>(v, &theta),
+                };
+                for (l, &i) in chunk.iter().enumerate() {
+                    out[i] = (re[l] * self.gain, im[l] * self.gain);
+                }
+            }
         }
     }
 
@@ -243,15 +259,7 @@ impl OrderPlan {
             cleaned.clear();
             cleaned.extend(x.iter().map(|v| v - mean));
             for &f in &interferers {
-                let (re, im) = self.line(cleaned, 0.0, f, fs);
-                // x_n ≈ |X| cos(ωn + arg X) = Re X cos ωn − Im X sin ωn, with the sign of
-                // the DFT's e^{−iωn}: X = Σ … (cos ωn − i sin ωn), so a·cos(ωn + φ)
-                // gives X = a e^{iφ}.
-                let w = 2.0 * std::f64::consts::PI * f / fs;
-                for (i, v) in cleaned.iter_mut().enumerate() {
-                    let (s, c) = (w * i as f64).sin_cos();
-                    *v -= re * c - im * s;
-                }
+                self.subtract(cleaned, f, fs);
             }
             cleaned
         };
@@ -338,6 +346,26 @@ impl OrderPlan {
 /// (Four: with SSE2's two lanes per register, eight spill and cost more per line.)
 const LANES: usize = 4;
 
+/// The angle per sample of a line at `f_hz` sampled at `fs`, rad (the kernel's sign:
+/// `e^{−2πi f n/fs}`).
+fn angle(f_hz: f64, fs: f64) -> f64 {
+    -2.0 * std::f64::consts::PI * f_hz / fs
+}
+
+/// Whether `f_hz` lies above a quarter of the rate, where [`dft_lanes`] takes the other
+/// form of its recurrence.
+fn above_quarter(f_hz: f64, fs: f64) -> bool {
+    angle(f_hz, fs).cos() < 0.0
+}
+
+/// The first `L` lanes of a pass, widened to [`LANES`].
+fn widen<const L: usize>((re, im): ([f64; L], [f64; L])) -> ([f64; LANES], [f64; LANES]) {
+    let (mut r, mut i) = ([0.0; LANES], [0.0; LANES]);
+    r[..L].copy_from_slice(&re);
+    i[..L].copy_from_slice(&im);
+    (r, i)
+}
+
 /// Where [`dft_lanes`] reads its samples `v_n`.
 #[derive(Clone, Copy)]
 enum Samples<'a> {
@@ -352,20 +380,42 @@ enum Samples<'a> {
 }
 
 /// The order-line kernel: `Σ_n v_n e^{i θ_l n}` for each of `L` angles per sample
-/// `θ_l` (rad), as `(re, im)`.
+/// `θ_l` (rad), as `(re, im)`; `HIGH`: every `|θ_l| > π/2` (lines above fs/4), else
+/// every `|θ_l| ≤ π/2`.
 ///
-/// Each lane runs a phasor recurrence: `e^{iθn}` advanced by one complex multiply per
-/// sample and re-seeded exactly (`sin_cos`) every [`RESEED`] samples, which bounds the
-/// rounding drift of the rotation (below 1e-13 relative: `tests` compare it with a
-/// compensated sum over exact phases). The lanes share each sample's load and are
-/// independent of one another, so the compiler can run them side by side (SIMD) where
-/// one recurrence is bound by its own latency; each lane does exactly the arithmetic of
-/// a lone recurrence, so a line is the same to the bit whatever lanes it shares a pass
-/// with.
-fn dft_lanes<const L: usize>(v: Samples<'_>, theta: &[f64; L]) -> ([f64; L], [f64; L]) {
-    let (mut s1, mut c1) = ([0.0; L], [0.0; L]);
+/// A second-order (Goertzel) recurrence in Reinsch's form, over blocks of [`RESEED`]
+/// samples. Goertzel's `s_n = v_n + 2cos θ·s_{n−1} − s_{n−2}` loses accuracy as `θ → 0`
+/// (and `θ → π`), where `2cos θ` rounds; Reinsch carries the difference
+/// `d_n = s_n − s_{n−1}` (or the sum, above fs/4) with `λ = −4 sin²(θ/2)`
+/// (`4 cos²(θ/2)`): `d_n = d_{n−1} + λ s_{n−1} + v_n`, `s_n = s_{n−1} + d_n` — one
+/// multiply and three adds per sample and line, against six multiplies and four adds
+/// of a phasor `e^{iθn}` turned sample by sample. A block's sum is
+/// `e^{iθ m}(s_m (1 − e^{iθ}) + e^{iθ} d_m)` at its last sample `m` (`1 − e^{iθ}` as
+/// `2 sin²(θ/2) − i sin θ`, without cancellation), with `e^{iθm}` formed exactly: the
+/// rounding is that of one block, not of the window (the module's tests compare the
+/// kernel with a compensated sum over exact phases: relative error ≤ 1e-12, measured
+/// 1e-13, on a 1 s window). The lanes share each sample's load and are independent of
+/// one another, so the compiler runs them side by side (SIMD); each lane does exactly
+/// the arithmetic of a lone one, so a line is the same to the bit whatever lanes it
+/// shares a pass with.
+fn dft_lanes<const L: usize, const HIGH: bool>(
+    v: Samples<'_>,
+    theta: &[f64; L],
+) -> ([f64; L], [f64; L]) {
+    let (mut s1, mut c1, mut h, mut lam) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
     for l in 0..L {
         (s1[l], c1[l]) = theta[l].sin_cos();
+        if HIGH {
+            // 1 + cos θ
+            let ch = (0.5 * theta[l]).cos();
+            h[l] = 2.0 * ch * ch;
+            lam[l] = 2.0 * h[l];
+        } else {
+            // 1 − cos θ
+            let sh = (0.5 * theta[l]).sin();
+            h[l] = 2.0 * sh * sh;
+            lam[l] = -2.0 * h[l];
+        }
     }
     let (mut re, mut im) = ([0.0; L], [0.0; L]);
     let n = match v {
@@ -375,61 +425,54 @@ fn dft_lanes<const L: usize>(v: Samples<'_>, theta: &[f64; L]) -> ([f64; L], [f6
     let mut start = 0;
     while start < n {
         let end = (start + RESEED).min(n);
-        let (mut s, mut c) = ([0.0; L], [0.0; L]);
-        for l in 0..L {
-            (s[l], c[l]) = (theta[l] * start as f64).sin_cos();
-        }
+        let (mut s, mut d) = ([0.0; L], [0.0; L]);
         match v {
             Samples::Raw { x, w, mean } => {
                 for (&xi, &wi) in x[start..end].iter().zip(&w[start..end]) {
-                    rotate(
-                        wi * (xi - mean),
-                        (&mut re, &mut im),
-                        (&mut s, &mut c),
-                        (&s1, &c1),
-                    );
+                    recur::<L, HIGH>(wi * (xi - mean), &mut s, &mut d, &lam);
                 }
             }
             Samples::Tapered(t) => {
                 for &vi in &t[start..end] {
-                    rotate(vi, (&mut re, &mut im), (&mut s, &mut c), (&s1, &c1));
+                    recur::<L, HIGH>(vi, &mut s, &mut d, &lam);
                 }
             }
+        }
+        let m = (end - 1) as f64;
+        for l in 0..L {
+            let (a_re, a_im) = if HIGH {
+                // s (1 + e^{iθ}) − e^{iθ} d
+                (s[l] * h[l] - c1[l] * d[l], s[l] * s1[l] - s1[l] * d[l])
+            } else {
+                // s (1 − e^{iθ}) + e^{iθ} d
+                (s[l] * h[l] + c1[l] * d[l], s1[l] * d[l] - s[l] * s1[l])
+            };
+            let (ps, pc) = (theta[l] * m).sin_cos();
+            re[l] += pc * a_re - ps * a_im;
+            im[l] += pc * a_im + ps * a_re;
         }
         start = end;
     }
     (re, im)
 }
 
-/// One sample `vi` of [`dft_lanes`]: accumulated at each lane's phasor `c + i s`, which
-/// then turns by `c1 + i s1`.
+/// One sample `vi` of [`dft_lanes`]' recurrence in every lane.
 #[inline(always)]
-fn rotate<const L: usize>(
+fn recur<const L: usize, const HIGH: bool>(
     vi: f64,
-    (re, im): (&mut [f64; L], &mut [f64; L]),
-    (s, c): (&mut [f64; L], &mut [f64; L]),
-    (s1, c1): (&[f64; L], &[f64; L]),
+    s: &mut [f64; L],
+    d: &mut [f64; L],
+    lam: &[f64; L],
 ) {
     for l in 0..L {
-        re[l] += vi * c[l];
-        im[l] += vi * s[l];
-        let c2 = c[l] * c1[l] - s[l] * s1[l];
-        s[l] = s[l] * c1[l] + c[l] * s1[l];
-        c[l] = c2;
+        if HIGH {
+            d[l] = lam[l] * s[l] + vi - d[l];
+            s[l] = d[l] - s[l];
+        } else {
+            d[l] += lam[l] * s[l] + vi;
+            s[l] += d[l];
+        }
     }
-}
-
-/// [`dft_lanes`] at the first `min(L, f_hz.len())` frequencies of `f_hz` (Hz) at the
-/// rate `fs`, the spare lanes at 0 Hz.
-fn lanes<const L: usize>(v: Samples<'_>, f_hz: &[f64], fs: f64) -> (Vec<f64>, Vec<f64>) {
-    let k = L.min(f_hz.len());
-    let mut theta = [0.0; L];
-    for (t, &f) in theta.iter_mut().zip(&f_hz[..k]) {
-        // As `OrderPlan::line` forms it (the same angle to the bit).
-        *t = -2.0 * std::f64::consts::PI * f / fs;
-    }
-    let (re, im) = dft_lanes(v, &theta);
-    (re[..k].to_vec(), im[..k].to_vec())
 }
 
 /// What a line that is not the defect's is.
@@ -593,10 +636,20 @@ impl OrderPlan {
     /// Subtract the line at `f` (estimated on `x` itself) from `x` (zero mean).
     fn subtract(&self, x: &mut [f64], f: f64, fs: f64) {
         let (re, im) = self.line(x, 0.0, f, fs);
+        // x_n ≈ |X| cos(ωn + arg X) = Re X cos ωn − Im X sin ωn, with the sign of the
+        // DFT's e^{−iωn}: X = Σ … (cos ωn − i sin ωn), so a·cos(ωn + φ) gives
+        // X = a e^{iφ}. The phasor e^{iωn} turned sample by sample, formed exactly at
+        // the start of every block of `RESEED` samples.
         let w = 2.0 * std::f64::consts::PI * f / fs;
-        for (i, v) in x.iter_mut().enumerate() {
-            let (s, c) = (w * i as f64).sin_cos();
-            *v -= re * c - im * s;
+        let (s1, c1) = w.sin_cos();
+        for (b, block) in x.chunks_mut(RESEED).enumerate() {
+            let (mut s, mut c) = (w * (b * RESEED) as f64).sin_cos();
+            for v in block {
+                *v -= re * c - im * s;
+                let c2 = c * c1 - s * s1;
+                s = s * c1 + c * s1;
+                c = c2;
+            }
         }
     }
 
@@ -1163,15 +1216,18 @@ mod tests {
     }
 
     /// The kernel against the exact sum on a 1 s window at 10 kHz: a unit line at each
-    /// frequency over noise, 1, 2, 3 and 4 lanes per pass; relative error ≤ 1e-12 up to
-    /// 1.2 kHz (the orders of the shipped libraries lie below 200 Hz), and the same line
-    /// whatever lanes it shares a pass with.
+    /// frequency over noise (both forms of the recurrence: below and above fs/4), 1, 2,
+    /// 3 and 4 lanes per pass; relative error ≤ 1e-12, and the same line whatever lanes
+    /// it shares a pass with.
     #[test]
     fn kernel_matches_exact_sum() {
         let (fs, n) = (10_000.0, 10_000);
         let plan = OrderPlan::new(n, fs).unwrap();
         let mut g = crate::noise::Gaussian::new(77);
-        let freqs = [0.73, 14.1264, 28.2528, 56.5, 113.0, 119.97, 480.3, 1234.5];
+        let freqs = [
+            0.73, 14.1264, 28.2528, 56.5, 113.0, 119.97, 480.3, 1234.5, 2499.9, 2600.2, 4321.0,
+            4999.3,
+        ];
         let mut worst: f64 = 0.0;
         for &f in &freqs {
             let x: Vec<f64> = (0..n)
@@ -1191,6 +1247,7 @@ mod tests {
             };
             let (re, im) = plan.line_of(raw, f, fs);
             let rel = (re - er).hypot(im - ei) / er.hypot(ei);
+            eprintln!("{f} Hz: relative error {rel:.1e}");
             assert!(rel <= 1e-12, "{f} Hz: {rel:e}");
             worst = worst.max(rel);
             // In a pass with other frequencies, tapered first: the same bits.
