@@ -234,6 +234,13 @@ fn edited_library(dir: &Path, name: &str, edit: impl Fn(&str) -> String) -> Path
     let (head, body) = text.split_once('\n').unwrap();
     let new = edit(head);
     assert_ne!(new, head, "the edit changed nothing");
+    // A library built since the header carries its own checksum (`header_crc32`, last
+    // field) refuses any edit on that alone; an editor who also drops the checksum
+    // reaches the checks of the fields themselves, which are what is tested here.
+    let new = match new.find(",\"header_crc32\":\"") {
+        Some(i) => format!("{}}}", &new[..i]),
+        None => new,
+    };
     let p = dir.join(name);
     std::fs::write(&p, format!("{new}\n{body}")).unwrap();
     p
