@@ -97,10 +97,14 @@ pub struct OrderPlan {
     spectrum: AmplitudeSpectrumPlan,
     scratch: Vec<f64>,
     power: Vec<f64>,
+    /// Tapered samples ([`OrderPlan::taper`]) of [`OrderPlan::measure`]'s searches.
+    tapered: Vec<f64>,
 }
 
-/// Samples after which the phasor recurrence is re-seeded from `sin_cos` (keeps the
-/// rounding drift of the rotation below 1e-13).
+/// Samples per block of the order-line kernel ([`dft_lanes`]) and of the synthesis of a
+/// subtracted line ([`OrderPlan::subtract`]): each block starts from phases formed
+/// exactly (`sin_cos`), which bounds the rounding drift of the recurrences (below 1e-13
+/// relative on a 1 s window at 10 kHz).
 const RESEED: usize = 512;
 
 impl OrderPlan {
@@ -123,6 +127,7 @@ impl OrderPlan {
             spectrum: AmplitudeSpectrumPlan::new(n, sample_rate_hz, WindowKind::Hann)?,
             scratch: Vec::with_capacity(n / 2 + 1),
             power: Vec::with_capacity(n / 2 + 1),
+            tapered: Vec::with_capacity(n),
         })
     }
 
@@ -158,23 +163,71 @@ impl OrderPlan {
         self.window.is_empty()
     }
 
-    /// The complex line at `f_hz`: `2/Σw · Σ w_n (x_n − x̄) e^{−2πi f n/fs}`.
+    /// The complex line at `f_hz`: `2/Σw · Σ w_n (x_n − x̄) e^{−2πi f n/fs}`
+    /// ([`dft_lanes`] on the window tapered as it is read).
     fn line(&self, x: &[f64], mean: f64, f_hz: f64, fs: f64) -> (f64, f64) {
-        let theta = -2.0 * std::f64::consts::PI * f_hz / fs;
-        let (s1, c1) = theta.sin_cos();
-        let (mut re, mut im) = (0.0, 0.0);
-        for (block, (xs, ws)) in x.chunks(RESEED).zip(self.window.chunks(RESEED)).enumerate() {
-            let (mut s, mut c) = (theta * (block * RESEED) as f64).sin_cos();
-            for (&xi, &wi) in xs.iter().zip(ws) {
-                let v = wi * (xi - mean);
-                re += v * c;
-                im += v * s;
-                let c2 = c * c1 - s * s1;
-                s = s * c1 + c * s1;
-                c = c2;
+        let v = Samples::Raw {
+            x,
+            w: &self.window,
+            mean,
+        };
+        self.line_of(v, f_hz, fs)
+    }
+
+    /// The complex line at `f_hz` of samples `v` at rate `fs`.
+    fn line_of(&self, v: Samples<'_>, f_hz: f64, fs: f64) -> (f64, f64) {
+        let theta = [angle(f_hz, fs)];
+        let ([re], [im]) = if above_quarter(f_hz, fs) {
+            dft_lanes::<1, true>(v, &theta)
+        } else {
+            dft_lanes::<1, false>(v, &theta)
+        };
+        (re * self.gain, im * self.gain)
+    }
+
+    /// The taper applied once, for many lines of the same samples: `w_n (x_n − x̄)`
+    /// into `out` (the very values [`OrderPlan::line`] forms as it reads, so a line of
+    /// the tapered samples is bit for bit the line of the raw ones).
+    fn taper(&self, x: &[f64], mean: f64, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(
+            x.iter()
+                .zip(&self.window)
+                .map(|(&xi, &wi)| wi * (xi - mean)),
+        );
+    }
+
+    /// The complex lines at the frequencies `f_hz` of samples `v` at rate `fs`, into
+    /// `out` (cleared first): [`dft_lanes`] over up to [`LANES`] frequencies per pass
+    /// over the samples; each line is bit for bit [`OrderPlan::line`]'s.
+    fn lines_at(&self, v: Samples<'_>, f_hz: &[f64], fs: f64, out: &mut Vec<(f64, f64)>) {
+        out.clear();
+        out.resize(f_hz.len(), (f64::NAN, f64::NAN));
+        // The two forms of the recurrence (below and above fs/4) in passes of their own.
+        for high in [false, true] {
+            let idx: Vec<usize> = (0..f_hz.len())
+                .filter(|&i| above_quarter(f_hz[i], fs) == high)
+                .collect();
+            for chunk in idx.chunks(LANES) {
+                let mut theta = [0.0; LANES];
+                for (l, t) in theta.iter_mut().enumerate() {
+                    // Spare lanes repeat the first frequency.
+                    let f = f_hz[chunk[l.min(chunk.len() - 1)]];
+                    *t = angle(f, fs);
+                }
+                let (re, im) = match (chunk.len(), high) {
+                    (1, false) => widen(dft_lanes::<1, false>(v, &[theta[0]])),
+                    (1, true) => widen(dft_lanes::<1, true>(v, &[theta[0]])),
+                    (2, false) => widen(dft_lanes::<2, false>(v, &[theta[0], theta[1]])),
+                    (2, true) => widen(dft_lanes::<2, true>(v, &[theta[0], theta[1]])),
+                    (_, false) => dft_lanes::<LANES, false>(v, &theta),
+                    (_, true) => dft_lanes::<LANES, true>(v, &theta),
+                };
+                for (l, &i) in chunk.iter().enumerate() {
+                    out[i] = (re[l] * self.gain, im[l] * self.gain);
+                }
             }
         }
-        (re * self.gain, im * self.gain)
     }
 
     /// The lines of orders `1..=orders` of `base_hz` in window `x` sampled at `fs`,
@@ -214,15 +267,7 @@ impl OrderPlan {
             cleaned.clear();
             cleaned.extend(x.iter().map(|v| v - mean));
             for &f in &interferers {
-                let (re, im) = self.line(cleaned, 0.0, f, fs);
-                // x_n ≈ |X| cos(ωn + arg X) = Re X cos ωn − Im X sin ωn, with the sign of
-                // the DFT's e^{−iωn}: X = Σ … (cos ωn − i sin ωn), so a·cos(ωn + φ)
-                // gives X = a e^{iφ}.
-                let w = 2.0 * std::f64::consts::PI * f / fs;
-                for (i, v) in cleaned.iter_mut().enumerate() {
-                    let (s, c) = (w * i as f64).sin_cos();
-                    *v -= re * c - im * s;
-                }
+                self.subtract(cleaned, f, fs);
             }
             cleaned
         };
@@ -247,14 +292,36 @@ impl OrderPlan {
     ) {
         out.clear();
         let df = fs / x.len().max(1) as f64;
+        // Which orders are measured, and which lines that takes (order 1's for the
+        // phase reference even when it is masked): all of them in one pass.
+        let state: Vec<(f64, bool, bool)> = (1..=orders)
+            .map(|k| {
+                let f = f64::from(k) * base_hz;
+                let masked = masks.iter().any(|&g| (f - g).abs() <= 2.0 * df);
+                let beyond = !(f.is_finite() && f > 0.0 && f < 0.5 * fs);
+                (f, masked, beyond)
+            })
+            .collect();
+        let wanted: Vec<f64> = state
+            .iter()
+            .enumerate()
+            .filter(|&(i, &(_, masked, beyond))| !beyond && (!masked || i == 0))
+            .map(|(_, &(f, _, _))| f)
+            .collect();
+        let mut xs = Vec::with_capacity(wanted.len());
+        let v = Samples::Raw {
+            x,
+            w: &self.window,
+            mean,
+        };
+        self.lines_at(v, &wanted, fs, &mut xs);
+        let mut xs = xs.into_iter();
         let mut phi1 = 0.0;
-        for k in 1..=orders {
-            let f = f64::from(k) * base_hz;
-            let masked = masks.iter().any(|&g| (f - g).abs() <= 2.0 * df);
-            let beyond = !(f.is_finite() && f > 0.0 && f < 0.5 * fs);
+        for (k, &(f, masked, beyond)) in (1..=orders).zip(&state) {
             if k == 1 && masked && !beyond {
-                let (re, im) = self.line(x, mean, f, fs);
-                phi1 = im.atan2(re);
+                if let Some((re, im)) = xs.next() {
+                    phi1 = im.atan2(re);
+                }
             }
             if masked || beyond {
                 out.push(OrderLine {
@@ -266,7 +333,7 @@ impl OrderPlan {
                 });
                 continue;
             }
-            let (re, im) = self.line(x, mean, f, fs);
+            let (re, im) = xs.next().unwrap_or((f64::NAN, f64::NAN));
             let amplitude = re.hypot(im);
             if k == 1 {
                 phi1 = im.atan2(re);
@@ -279,6 +346,139 @@ impl OrderPlan {
                 in_phase: re * c - im * s,
                 quadrature: re * s + im * c,
             });
+        }
+    }
+}
+
+/// Frequencies one pass of [`dft_lanes`] takes at most.
+/// (Four: with SSE2's two lanes per register, eight spill and cost more per line.)
+const LANES: usize = 4;
+
+/// The angle per sample of a line at `f_hz` sampled at `fs`, rad (the kernel's sign:
+/// `e^{−2πi f n/fs}`).
+fn angle(f_hz: f64, fs: f64) -> f64 {
+    -2.0 * std::f64::consts::PI * f_hz / fs
+}
+
+/// Whether `f_hz` lies above a quarter of the rate, where [`dft_lanes`] takes the other
+/// form of its recurrence.
+fn above_quarter(f_hz: f64, fs: f64) -> bool {
+    angle(f_hz, fs).cos() < 0.0
+}
+
+/// The first `L` lanes of a pass, widened to [`LANES`].
+fn widen<const L: usize>((re, im): ([f64; L], [f64; L])) -> ([f64; LANES], [f64; LANES]) {
+    let (mut r, mut i) = ([0.0; LANES], [0.0; LANES]);
+    r[..L].copy_from_slice(&re);
+    i[..L].copy_from_slice(&im);
+    (r, i)
+}
+
+/// Where [`dft_lanes`] reads its samples `v_n`.
+#[derive(Clone, Copy)]
+enum Samples<'a> {
+    /// Tapered as read: `v_n = w_n (x_n − mean)`.
+    Raw {
+        x: &'a [f64],
+        w: &'a [f64],
+        mean: f64,
+    },
+    /// Already tapered.
+    Tapered(&'a [f64]),
+}
+
+/// The order-line kernel: `Σ_n v_n e^{i θ_l n}` for each of `L` angles per sample
+/// `θ_l` (rad), as `(re, im)`; `HIGH`: every `|θ_l| > π/2` (lines above fs/4), else
+/// every `|θ_l| ≤ π/2`.
+///
+/// A second-order (Goertzel) recurrence in Reinsch's form, over blocks of [`RESEED`]
+/// samples. Goertzel's `s_n = v_n + 2cos θ·s_{n−1} − s_{n−2}` loses accuracy as `θ → 0`
+/// (and `θ → π`), where `2cos θ` rounds; Reinsch carries the difference
+/// `d_n = s_n − s_{n−1}` (or the sum, above fs/4) with `λ = −4 sin²(θ/2)`
+/// (`4 cos²(θ/2)`): `d_n = d_{n−1} + λ s_{n−1} + v_n`, `s_n = s_{n−1} + d_n` — one
+/// multiply and three adds per sample and line, against six multiplies and four adds
+/// of a phasor `e^{iθn}` turned sample by sample. A block's sum is
+/// `e^{iθ m}(s_m (1 − e^{iθ}) + e^{iθ} d_m)` at its last sample `m` (`1 − e^{iθ}` as
+/// `2 sin²(θ/2) − i sin θ`, without cancellation), with `e^{iθm}` formed exactly: the
+/// rounding is that of one block, not of the window (the module's tests compare the
+/// kernel with a compensated sum over exact phases: relative error ≤ 1e-12, measured
+/// 1e-13, on a 1 s window). The lanes share each sample's load and are independent of
+/// one another, so the compiler runs them side by side (SIMD); each lane does exactly
+/// the arithmetic of a lone one, so a line is the same to the bit whatever lanes it
+/// shares a pass with.
+fn dft_lanes<const L: usize, const HIGH: bool>(
+    v: Samples<'_>,
+    theta: &[f64; L],
+) -> ([f64; L], [f64; L]) {
+    let (mut s1, mut c1, mut h, mut lam) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
+    for l in 0..L {
+        (s1[l], c1[l]) = theta[l].sin_cos();
+        if HIGH {
+            // 1 + cos θ
+            let ch = (0.5 * theta[l]).cos();
+            h[l] = 2.0 * ch * ch;
+            lam[l] = 2.0 * h[l];
+        } else {
+            // 1 − cos θ
+            let sh = (0.5 * theta[l]).sin();
+            h[l] = 2.0 * sh * sh;
+            lam[l] = -2.0 * h[l];
+        }
+    }
+    let (mut re, mut im) = ([0.0; L], [0.0; L]);
+    let n = match v {
+        Samples::Raw { x, w, .. } => x.len().min(w.len()),
+        Samples::Tapered(t) => t.len(),
+    };
+    let mut start = 0;
+    while start < n {
+        let end = (start + RESEED).min(n);
+        let (mut s, mut d) = ([0.0; L], [0.0; L]);
+        match v {
+            Samples::Raw { x, w, mean } => {
+                for (&xi, &wi) in x[start..end].iter().zip(&w[start..end]) {
+                    recur::<L, HIGH>(wi * (xi - mean), &mut s, &mut d, &lam);
+                }
+            }
+            Samples::Tapered(t) => {
+                for &vi in &t[start..end] {
+                    recur::<L, HIGH>(vi, &mut s, &mut d, &lam);
+                }
+            }
+        }
+        let m = (end - 1) as f64;
+        for l in 0..L {
+            let (a_re, a_im) = if HIGH {
+                // s (1 + e^{iθ}) − e^{iθ} d
+                (s[l] * h[l] - c1[l] * d[l], s[l] * s1[l] - s1[l] * d[l])
+            } else {
+                // s (1 − e^{iθ}) + e^{iθ} d
+                (s[l] * h[l] + c1[l] * d[l], s1[l] * d[l] - s[l] * s1[l])
+            };
+            let (ps, pc) = (theta[l] * m).sin_cos();
+            re[l] += pc * a_re - ps * a_im;
+            im[l] += pc * a_im + ps * a_re;
+        }
+        start = end;
+    }
+    (re, im)
+}
+
+/// One sample `vi` of [`dft_lanes`]' recurrence in every lane.
+#[inline(always)]
+fn recur<const L: usize, const HIGH: bool>(
+    vi: f64,
+    s: &mut [f64; L],
+    d: &mut [f64; L],
+    lam: &[f64; L],
+) {
+    for l in 0..L {
+        if HIGH {
+            d[l] = lam[l] * s[l] + vi - d[l];
+            s[l] = d[l] - s[l];
+        } else {
+            d[l] += lam[l] * s[l] + vi;
+            s[l] += d[l];
         }
     }
 }
@@ -530,10 +730,20 @@ impl OrderPlan {
     /// Subtract the line at `f` (estimated on `x` itself) from `x` (zero mean).
     fn subtract(&self, x: &mut [f64], f: f64, fs: f64) {
         let (re, im) = self.line(x, 0.0, f, fs);
+        // x_n ≈ |X| cos(ωn + arg X) = Re X cos ωn − Im X sin ωn, with the sign of the
+        // DFT's e^{−iωn}: X = Σ … (cos ωn − i sin ωn), so a·cos(ωn + φ) gives
+        // X = a e^{iφ}. The phasor e^{iωn} turned sample by sample, formed exactly at
+        // the start of every block of `RESEED` samples.
         let w = 2.0 * std::f64::consts::PI * f / fs;
-        for (i, v) in x.iter_mut().enumerate() {
-            let (s, c) = (w * i as f64).sin_cos();
-            *v -= re * c - im * s;
+        let (s1, c1) = w.sin_cos();
+        for (b, block) in x.chunks_mut(RESEED).enumerate() {
+            let (mut s, mut c) = (w * (b * RESEED) as f64).sin_cos();
+            for v in block {
+                *v -= re * c - im * s;
+                let c2 = c * c1 - s * s1;
+                s = s * c1 + c * s1;
+                c = c2;
+            }
         }
     }
 
@@ -588,14 +798,17 @@ impl OrderPlan {
             let bins =
                 super::floor::strong_peaks(&self.power, first, hi_bin, MAX_PEAKS, &mut scratch);
             self.scratch = scratch;
+            let mut tapered = std::mem::take(&mut self.tapered);
+            self.taper(cleaned, 0.0, &mut tapered);
             for i in bins {
                 let c = i as f64 * df;
                 let (f, a2) = golden_max(c - 0.6 * df, c + 0.6 * df, 24, &mut |f| {
-                    let (re, im) = self.line(cleaned, 0.0, f, fs);
+                    let (re, im) = self.line_of(Samples::Tapered(&tapered), f, fs);
                     re * re + im * im
                 });
                 peaks.push((f, a2.sqrt()));
             }
+            self.tapered = tapered;
         }
         // The excitation: given, or the strongest line in its band that is not an order
         // line (one near an order counts if ten times its neighbouring orders).
@@ -711,11 +924,18 @@ impl OrderPlan {
                 } else {
                     vec![g2; used.len()]
                 };
-                let comb = |f: f64| -> f64 {
-                    used.iter()
+                // The comb's lines: every used order in one pass over the samples,
+                // tapered once.
+                let mut tapered = std::mem::take(&mut self.tapered);
+                self.taper(cleaned, 0.0, &mut tapered);
+                let (mut freqs, mut xs) = (Vec::with_capacity(used.len()), Vec::new());
+                let mut comb = |f: f64| -> f64 {
+                    freqs.clear();
+                    freqs.extend(used.iter().map(|&k| k * f));
+                    self.lines_at(Samples::Tapered(&tapered), &freqs, fs, &mut xs);
+                    xs.iter()
                         .zip(&var)
-                        .map(|(&k, &v)| {
-                            let (re, im) = self.line(cleaned, 0.0, k * f, fs);
+                        .map(|(&(re, im), &v)| {
                             ((re * re + im * im) / v.max(f64::MIN_POSITIVE)).min(COMB_CAP)
                         })
                         .sum()
@@ -735,7 +955,7 @@ impl OrderPlan {
                     (best.0 - step).max(lo),
                     (best.0 + step).min(hi),
                     16,
-                    &mut |f| comb(f),
+                    &mut comb,
                 );
                 let (bf, bv) = if bv >= best.1 { (bf, bv) } else { best };
                 let kin = comb(base_hz);
@@ -789,6 +1009,8 @@ impl OrderPlan {
                     }
                     _ => (outcome, bf, bv),
                 };
+                drop(comb);
+                self.tapered = tapered;
                 fundamental = Fundamental {
                     kinematic_hz: base_hz,
                     hz: if outcome == SearchOutcome::Found {
@@ -1329,6 +1551,84 @@ mod tests {
             assert!((0.6..1.6).contains(zk), "order {}: {zk}", k + 1);
         }
         assert!(zg[0] > 5.0, "{zg:?}");
+    }
+
+    /// `Σ w_n (x_n − x̄) e^{iθn}` by a compensated (Neumaier) sum over phases formed
+    /// exactly: `θ·n` as a product and its rounding error (`mul_add`), each term's
+    /// `sin_cos` corrected by that error.
+    fn exact_line(x: &[f64], w: &[f64], mean: f64, theta: f64) -> (f64, f64) {
+        let mut acc = [(0.0f64, 0.0f64); 2];
+        let mut add = |i: usize, t: f64| {
+            let (s, c) = &mut acc[i];
+            let u = *s + t;
+            *c += if s.abs() >= t.abs() {
+                (*s - u) + t
+            } else {
+                (t - u) + *s
+            };
+            *s = u;
+        };
+        for (i, (&xi, &wi)) in x.iter().zip(w).enumerate() {
+            let n = i as f64;
+            let p = theta * n;
+            let e = theta.mul_add(n, -p);
+            let (sp, cp) = p.sin_cos();
+            let v = wi * (xi - mean);
+            add(0, v * (cp - e * sp));
+            add(1, v * (sp + e * cp));
+        }
+        (acc[0].0 + acc[0].1, acc[1].0 + acc[1].1)
+    }
+
+    /// The kernel against the exact sum on a 1 s window at 10 kHz: a unit line at each
+    /// frequency over noise (both forms of the recurrence: below and above fs/4), 1, 2,
+    /// 3 and 4 lanes per pass; relative error ≤ 1e-12, and the same line whatever lanes
+    /// it shares a pass with.
+    #[test]
+    fn kernel_matches_exact_sum() {
+        let (fs, n) = (10_000.0, 10_000);
+        let plan = OrderPlan::new(n, fs).unwrap();
+        let mut g = crate::noise::Gaussian::new(77);
+        let freqs = [
+            0.73, 14.1264, 28.2528, 56.5, 113.0, 119.97, 480.3, 1234.5, 2499.9, 2600.2, 4321.0,
+            4999.3,
+        ];
+        let mut worst: f64 = 0.0;
+        for &f in &freqs {
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    3.0 + (2.0 * std::f64::consts::PI * f * i as f64 / fs + 0.7).cos()
+                        + 0.1 * g.sample()
+                })
+                .collect();
+            let mean = x.iter().sum::<f64>() / n as f64;
+            let theta = -2.0 * std::f64::consts::PI * f / fs;
+            let (er, ei) = exact_line(&x, &plan.window, mean, theta);
+            let (er, ei) = (er * plan.gain, ei * plan.gain);
+            let raw = Samples::Raw {
+                x: &x,
+                w: &plan.window,
+                mean,
+            };
+            let (re, im) = plan.line_of(raw, f, fs);
+            let rel = (re - er).hypot(im - ei) / er.hypot(ei);
+            eprintln!("{f} Hz: relative error {rel:.1e}");
+            assert!(rel <= 1e-12, "{f} Hz: {rel:e}");
+            worst = worst.max(rel);
+            // In a pass with other frequencies, tapered first: the same bits.
+            let mut tapered = Vec::new();
+            plan.taper(&x, mean, &mut tapered);
+            let mut out = Vec::new();
+            for lanes in 1..=4 {
+                let mut fl = vec![f];
+                fl.extend(freqs.iter().take(lanes - 1).map(|&h| h * 1.01));
+                plan.lines_at(Samples::Tapered(&tapered), &fl, fs, &mut out);
+                assert_eq!(out[0], (re, im), "{f} Hz in {lanes} lanes");
+                plan.lines_at(raw, &fl, fs, &mut out);
+                assert_eq!(out[0], (re, im), "{f} Hz in {lanes} lanes, raw");
+            }
+        }
+        eprintln!("worst relative error against the exact sum: {worst:e}");
     }
 
     #[test]

@@ -77,9 +77,10 @@
 //! over a grid of `4·K` values of `δ` and then by golden section (`χ²(δ)` is a
 //! trigonometric polynomial of degree `2K`); the term is part of the point's `χ²`, and
 //! each such block costs the fit a degree of freedom in its quality and its 95 % set.
-//! `|X_1|` does not depend on `δ`. A point whose rotation-free lower bound (the
-//! amplitudes' misfit) lies `PRUNE_MARGIN` above the least node's `χ²` is not fitted:
-//! it can be neither the estimate nor in its interval.
+//! `|X_1|` does not depend on `δ`. The search abandons a point whose rotation-free
+//! lower bound (the amplitudes' misfit) already exceeds what could still make it the
+//! estimate, its shape's best or a member of the interval, as it abandons the sums of
+//! the other blocks.
 //!
 //! Measured (`feeddiag eval`, acceleration library with 8 raw and 8 envelope orders,
 //! development seed 201, 20 dB, one 1 s window): on a one-node library (16 rad/s,

@@ -367,6 +367,12 @@ impl OrderModel {
     /// order k's line by k times its error δ (variance s² = σ_1²/|X_1|², capped at
     /// 1 rad²): the error k·δ·|Y_k| lies across Y_k, so Re gets k²s²·Im² and Im
     /// k²s²·Re² of the hypothesis' line. [`profile`] evaluates the same.
+    ///
+    /// The sum runs over the components in order, each formed when it is reached (a
+    /// component's partner, whose line its phase term needs, just before); once the
+    /// partial sum exceeds `bound` the rest cannot bring it back (every term is ≥ 0),
+    /// and the point is abandoned: `+∞`, with `yi`/`vi` incomplete. Below the bound the
+    /// value is the full sum, to the bit (`bound` = `+∞`: always).
     #[allow(clippy::too_many_arguments)]
     fn point_chi2(
         &self,
@@ -376,22 +382,89 @@ impl OrderModel {
         (yq, vq): (&[f64], &[f64]),
         mask: &[bool],
         (yi, vi): (&mut Vec<f64>, &mut Vec<f64>),
-        prune_above: f64,
+        bound: f64,
     ) -> f64 {
-        let n = self.len();
+        if self.profiled_blocks() > 0 {
+            return self.point_chi2_fitted(cs, w, (gl, gd), (yq, vq), mask, (yi, vi), bound);
+        }
+        let n = self.len().min(vq.len());
         yi.clear();
         vi.clear();
-        for (j, &vqj) in vq.iter().enumerate().take(n) {
-            let (mut yj, mut var) = (0.0, vqj);
-            for (c, &wc) in cs.iter().zip(w) {
-                yj += wc * c.y[j];
-                var += wc * (c.v[j] + c.model[j] + gl * c.r2_length[j] + gd * c.r2_depth[j]);
+        let component = |j: usize| mix(cs, w, (gl, gd), vq, j);
+        let mut start = 0;
+        let mut s2 = 1.0;
+        let mut chi2 = 0.0;
+        for j in 0..n {
+            if yi.len() <= j {
+                let (y, v) = component(j);
+                yi.push(y);
+                vi.push(v);
             }
-            yi.push(yj);
-            vi.push(var);
+            // The phase-reference term, per block (each block's first component is its
+            // order 1's amplitude, then (re, im) of orders 2, 3, ...).
+            if j == 0 || self.block[j] != self.block[j - 1] {
+                start = j;
+                let y1 = yi[j];
+                s2 = if y1 > 0.0 {
+                    (vq[j] / (y1 * y1)).min(1.0)
+                } else {
+                    1.0
+                };
+            } else if self.raw_block[self.block[j]] && self.power[j] == 0 {
+                // Only the raw displacement orders (where it was measured:
+                // tests/field.rs); the other blocks fit their reference
+                // (`point_chi2_fitted`).
+                let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
+                if partner < n && yi.len() <= partner {
+                    let (y, v) = component(partner);
+                    yi.push(y);
+                    vi.push(v);
+                }
+                let k = f64::from(self.order[j]);
+                if let Some(&yp) = yi.get(partner) {
+                    if yp.is_finite() {
+                        vi[j] += k * k * s2 * yp * yp;
+                    }
+                }
+            }
+            if mask[j] {
+                let d = yq[j] - yi[j];
+                if d.is_finite() {
+                    chi2 += d * d / vi[j].max(f64::MIN_POSITIVE);
+                    if chi2 > bound {
+                        return f64::INFINITY;
+                    }
+                }
+            }
         }
-        // The phase-reference term, per block (each block's first component is its
-        // order 1's amplitude, then (re, im) of orders 2, 3, ...).
+        chi2
+    }
+
+    /// [`OrderModel::point_chi2`] for a model with blocks whose phase reference is
+    /// fitted ([`OrderModel::rotate_to_fit`]; module documentation of `super`, "Phase
+    /// reference"). A rotation-free lower bound is formed first (a fitted pair's term is
+    /// at least `(|q| − |h|)² / max(v_re, v_im)` whatever the rotation): above `bound`,
+    /// the point is abandoned (`+∞`), as there.
+    #[allow(clippy::too_many_arguments)]
+    fn point_chi2_fitted(
+        &self,
+        cs: &[&ClassAt; 4],
+        w: &[f64; 4],
+        (gl, gd): (f64, f64),
+        (yq, vq): (&[f64], &[f64]),
+        mask: &[bool],
+        (yi, vi): (&mut Vec<f64>, &mut Vec<f64>),
+        bound: f64,
+    ) -> f64 {
+        let n = self.len().min(vq.len());
+        yi.clear();
+        vi.clear();
+        for j in 0..n {
+            let (y, v) = mix(cs, w, (gl, gd), vq, j);
+            yi.push(y);
+            vi.push(v);
+        }
+        // The linearised reference term of the blocks that are not fitted.
         let mut start = 0;
         let mut s2 = 1.0;
         for j in 0..n {
@@ -405,8 +478,6 @@ impl OrderModel {
                 };
                 continue;
             }
-            // The raw displacement orders (where it was measured: tests/field.rs); the
-            // other blocks fit their reference instead (`rotate_to_fit`).
             if self.profiled[self.block[j]] {
                 continue;
             }
@@ -418,11 +489,8 @@ impl OrderModel {
                 }
             }
         }
-        // A lower bound first: whatever the rotation, a profiled pair's term is at
-        // least min(1/v_re, 1/v_im)·(|q| − |h|)². A point whose bound exceeds
-        // `prune_above` cannot enter the estimate or its interval: it keeps the bound.
-        if prune_above.is_finite() {
-            let mut bound = 0.0;
+        if bound.is_finite() {
+            let mut lower = 0.0;
             let mut j = 0;
             while j < n {
                 let paired = self.profiled[self.block[j]]
@@ -433,9 +501,9 @@ impl OrderModel {
                 if paired {
                     if mask[j] && mask[j + 1] {
                         let dq = yq[j].hypot(yq[j + 1]) - yi[j].hypot(yi[j + 1]);
-                        let w = 1.0 / vi[j].max(vi[j + 1]).max(f64::MIN_POSITIVE);
+                        let wmin = 1.0 / vi[j].max(vi[j + 1]).max(f64::MIN_POSITIVE);
                         if dq.is_finite() {
-                            bound += w * dq * dq;
+                            lower += wmin * dq * dq;
                         }
                     }
                     j += 2;
@@ -444,13 +512,13 @@ impl OrderModel {
                 if mask[j] {
                     let d = yq[j] - yi[j];
                     if d.is_finite() {
-                        bound += d * d / vi[j].max(f64::MIN_POSITIVE);
+                        lower += d * d / vi[j].max(f64::MIN_POSITIVE);
                     }
                 }
                 j += 1;
             }
-            if bound > prune_above {
-                return bound;
+            if lower > bound {
+                return f64::INFINITY;
             }
         }
         let mut start = 0;
@@ -479,6 +547,9 @@ impl OrderModel {
             if d.is_finite() {
                 chi2 += d * d / vi[j].max(f64::MIN_POSITIVE);
             }
+        }
+        if chi2 > bound {
+            return f64::INFINITY;
         }
         chi2
     }
@@ -602,6 +673,19 @@ impl OrderModel {
     }
 }
 
+/// Component `j` of a search point: the bilinear mix `w` of the corners `cs` and its
+/// variance (the record's noise `vq[j]`, the corners' noise and operating-point model
+/// error, and the length and depth interpolation errors weighted by `gl`, `gd`).
+fn mix(cs: &[&ClassAt; 4], w: &[f64; 4], (gl, gd): (f64, f64), vq: &[f64], j: usize) -> (f64, f64) {
+    let (mut yj, mut var) = (0.0, vq[j]);
+    for (c, &wc) in cs.iter().zip(w) {
+        let [y, vm, r2l, r2d] = c.packed[j];
+        yj += wc * y;
+        var += wc * (vm + gl * r2l + gd * r2d);
+    }
+    (yj, var)
+}
+
 /// A class at the operating point: its interpolated components, their noise variance,
 /// the representative entry, the operating-point interpolation variance, and the
 /// length and depth residuals.
@@ -614,6 +698,25 @@ struct ClassAt {
     model: Vec<f64>,
     r2_length: Vec<f64>,
     r2_depth: Vec<f64>,
+    /// Per component, what the search reads of it side by side ([`ClassAt::pack`]).
+    packed: Vec<[f64; 4]>,
+}
+
+impl ClassAt {
+    /// Fill `packed`: per component `[y, v + model, r2_length, r2_depth]` (the sum
+    /// `v + model` is the one `point_chi2` would form first).
+    fn pack(&mut self) {
+        self.packed = (0..self.y.len())
+            .map(|j| {
+                [
+                    self.y[j],
+                    self.v[j] + self.model[j],
+                    self.r2_length[j],
+                    self.r2_depth[j],
+                ]
+            })
+            .collect();
+    }
 }
 
 /// One point of the (shape, length, depth) search.
@@ -777,6 +880,7 @@ impl OrderModel {
                 model: vec![0.0; n],
                 r2_length: vec![0.0; n],
                 r2_depth: vec![0.0; n],
+                packed: Vec::new(),
             };
             let mut best_w = -1.0;
             for &(s, ws) in &bs {
@@ -804,6 +908,7 @@ impl OrderModel {
                     }
                 }
             }
+            at.pack();
             yc.push(Some(at));
         }
         // χ² of the record against components `y` with component variances `var(j)`
@@ -847,26 +952,7 @@ impl OrderModel {
             f64::NAN
         };
 
-        // Points whose χ² is surely above this are not profiled (`point_chi2`): the
-        // least χ² is at most the least node's (a node is a search point, and the
-        // unrotated fit at it bounds the profiled one), so such a point is neither the
-        // estimate nor in its interval, and its weight in the shape shares is under
-        // e^{−PRUNE_MARGIN/2} of the best's.
-        const PRUNE_MARGIN: f64 = 40.0;
-        let least_node = grid
-            .classes
-            .iter()
-            .zip(&yc)
-            .filter(|(cl, _)| cl.shape != DefectShape::None)
-            .filter_map(|(_, c)| c.as_ref().map(node_d2))
-            .fold(f64::INFINITY, f64::min);
         let nu_fit = nu.saturating_sub(self.profiled_blocks()).max(1);
-        // (Without a profiled block the bound is the χ² itself: nothing to save.)
-        let prune_above = if self.profiled_blocks() == 0 {
-            f64::INFINITY
-        } else {
-            chi2_isf(nu_fit as f64, 0.05).max(least_node + config.interval_chi2) + PRUNE_MARGIN
-        };
         // The (shape, length, depth) search over the bilinear interpolation of the nodes.
         let (class_grid, shapes) = (&self.grid, &self.shapes);
         let (nl, nd) = (grid.lengths.len(), grid.depths.len());
@@ -875,7 +961,21 @@ impl OrderModel {
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
         let mut points: Vec<SearchPoint> = Vec::new();
         let (mut yi, mut vi): (Vec<f64>, Vec<f64>) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for &shape in shapes {
+        // What of the search is used: the least χ² (overall and per shape) and the
+        // points within the 95 % cut (below). A point whose χ² exceeds the 95 % point
+        // of χ²_dof, the least χ² so far plus `interval_chi2`, and its shape's least so
+        // far is none of these (the least only fall as the search goes on), so its sum
+        // is abandoned there (`point_chi2`): the same estimate, interval and shares.
+        let cut95 = chi2_isf(nu as f64, 0.05);
+        let mut least_so_far = f64::INFINITY;
+        // Dense (shape, depth node, length node) → class at the operating point.
+        let corners: Vec<Option<&ClassAt>> = shapes
+            .iter()
+            .flat_map(|&shape| (0..nd).flat_map(move |d| (0..nl).map(move |l| (shape, d, l))))
+            .map(|key| class_grid.get(&key).and_then(|&c| yc[c].as_ref()))
+            .collect();
+        for (si, &shape) in shapes.iter().enumerate() {
+            let mut shape_least = f64::INFINITY;
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
                     (
@@ -897,7 +997,7 @@ impl OrderModel {
                     let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
                         let l = (li + dl).min(nl - 1);
                         let d = (di + dd).min(nd - 1);
-                        class_grid.get(&(shape, d, l)).and_then(|&c| yc[c].as_ref())
+                        corners[(si * nd + d) * nl + l]
                     };
                     let (Some(c00), Some(c10), Some(c01), Some(c11)) =
                         (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
@@ -913,6 +1013,9 @@ impl OrderModel {
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
+                    let bound = cut95
+                        .max(least_so_far + config.interval_chi2.max(0.0))
+                        .max(shape_least);
                     let chi2 = self.point_chi2(
                         &cs,
                         &w,
@@ -920,8 +1023,10 @@ impl OrderModel {
                         (yq, vq),
                         &mask,
                         (&mut yi, &mut vi),
-                        prune_above,
+                        bound,
                     );
+                    least_so_far = least_so_far.min(chi2);
+                    shape_least = shape_least.min(chi2);
                     let length_mm = if nl > 1 {
                         grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
                     } else {
@@ -993,6 +1098,7 @@ impl OrderModel {
                 // The 95 % set: every point the record does not reject (χ² with the model
                 // error below the 95 % point of χ²_dof), and at least those within
                 // `interval_chi2` of the least χ²; the estimate itself always.
+                // (Each block whose reference is fitted costs a degree of freedom.)
                 let cut = chi2_isf(nu_fit as f64, 0.05).max(d2_least + delta);
                 let band: Vec<&SearchPoint> = points
                     .iter()
