@@ -1009,7 +1009,6 @@ impl OrderPlan {
                     }
                     _ => (outcome, bf, bv),
                 };
-                drop(comb);
                 self.tapered = tapered;
                 fundamental = Fundamental {
                     kinematic_hz: base_hz,
