@@ -193,7 +193,10 @@ fn cli_diagnoses_the_25_6_khz_example_and_refuses_another_unit() {
     let l = &v["length_mm"];
     let (lo, hi) = (l["low"].as_f64().unwrap(), l["high"].as_f64().unwrap());
     assert!(lo <= 6.2 && 6.2 <= hi, "{l}");
-    assert!(hi - lo <= 1.0, "{l}");
+    // 1.4 mm wide since the phase reference of the accelerometer's blocks is fitted
+    // (matcher, "Phase reference"): the interval holds the truth in 98 % of eval cases
+    // instead of 92 %, and this record's runs to 7.4 mm.
+    assert!(hi - lo <= 1.5, "{l}");
     let (code, _, err) = common::feeddiag(&[
         "eval",
         "--library",

@@ -698,8 +698,13 @@ fn lines_fundamental(
     best.map(|(_, g, _)| g)
 }
 
-/// Golden-section maximisation of `g` on `[a, b]`.
-fn golden_max(mut a: f64, mut b: f64, iters: usize, g: &mut dyn FnMut(f64) -> f64) -> (f64, f64) {
+/// Golden-section maximisation of `g` on `[a, b]`: the point and its value.
+pub(crate) fn golden_max(
+    mut a: f64,
+    mut b: f64,
+    iters: usize,
+    g: &mut dyn FnMut(f64) -> f64,
+) -> (f64, f64) {
     let r = 0.5 * (5f64.sqrt() - 1.0);
     let mut c = b - r * (b - a);
     let mut d = a + r * (b - a);

@@ -526,11 +526,12 @@ impl OrderModel {
         for j in 0..=n {
             if j == n || (j > 0 && self.block[j] != self.block[j - 1]) {
                 if self.profiled[self.block[start]] {
-                    // The reference's measurement noise: s² = σ_1²/|X_1|² of the
-                    // hypothesis' fundamental (as the linearised term's).
+                    // The reference's uncertainty: s² = σ_1²/|X_1|², σ_1² the whole
+                    // variance of the fundamental's amplitude (the record's noise, the
+                    // library's, the interpolation's), |X_1| the hypothesis'.
                     let y1 = yi[start];
                     let s2 = if y1 > 0.0 {
-                        vq[start] / (y1 * y1)
+                        vi[start] / (y1 * y1)
                     } else {
                         f64::INFINITY
                     };
@@ -637,26 +638,13 @@ impl OrderModel {
             .min_by(|a, b| a.1.total_cmp(b.1))
             .unwrap_or((0, &0.0));
         // Golden section within one grid step on each side of the best grid point.
-        let (mut lo, mut hi) = ((ib as f64 - 1.0) * step, (ib as f64 + 1.0) * step);
-        let r = 0.5 * (5f64.sqrt() - 1.0);
-        let (mut x1, mut x2) = (hi - r * (hi - lo), lo + r * (hi - lo));
-        let (mut f1, mut f2) = (cost(x1), cost(x2));
-        for _ in 0..12 {
-            if f1 <= f2 {
-                hi = x2;
-                x2 = x1;
-                f2 = f1;
-                x1 = hi - r * (hi - lo);
-                f1 = cost(x1);
-            } else {
-                lo = x1;
-                x1 = x2;
-                f1 = f2;
-                x2 = lo + r * (hi - lo);
-                f2 = cost(x2);
-            }
-        }
-        let (delta, fbest) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+        let (delta, neg) = crate::features::orders::golden_max(
+            (ib as f64 - 1.0) * step,
+            (ib as f64 + 1.0) * step,
+            12,
+            &mut |d| -cost(d),
+        );
+        let fbest = -neg;
         let delta = if fbest <= vb { delta } else { ib as f64 * step };
         for &(j, k) in &pairs {
             let (sn, cs) = (k * delta).sin_cos();
