@@ -404,12 +404,7 @@ impl OrderModel {
             // order 1's amplitude, then (re, im) of orders 2, 3, ...).
             if j == 0 || self.block[j] != self.block[j - 1] {
                 start = j;
-                let y1 = yi[j];
-                s2 = if y1 > 0.0 {
-                    (vq[j] / (y1 * y1)).min(1.0)
-                } else {
-                    1.0
-                };
+                s2 = linearised_s2(vq[j], yi[j]);
             } else if self.raw_block[self.block[j]] && self.power[j] == 0 {
                 // Only the raw displacement orders (where it was measured:
                 // tests/field.rs); the other blocks fit their reference
@@ -470,12 +465,7 @@ impl OrderModel {
         for j in 0..n {
             if j == 0 || self.block[j] != self.block[j - 1] {
                 start = j;
-                let y1 = yi[j];
-                s2 = if y1 > 0.0 {
-                    (vq[j] / (y1 * y1)).min(1.0)
-                } else {
-                    1.0
-                };
+                s2 = linearised_s2(vq[j], yi[j]);
                 continue;
             }
             if self.profiled[self.block[j]] {
@@ -658,6 +648,17 @@ impl OrderModel {
     /// Blocks whose phase reference is profiled (each costs the fit a degree of freedom).
     pub(super) fn profiled_blocks(&self) -> usize {
         self.profiled.iter().filter(|&&p| p).count()
+    }
+}
+
+/// The variance `s² = σ_1²/|X_1|²` (capped at 1 rad²) of a block's phase reference in
+/// the linearised term, from the record's noise `vq1` of the fundamental and the
+/// hypothesis' amplitude `y1` of it.
+fn linearised_s2(vq1: f64, y1: f64) -> f64 {
+    if y1 > 0.0 {
+        (vq1 / (y1 * y1)).min(1.0)
+    } else {
+        1.0
     }
 }
 
