@@ -710,6 +710,21 @@ impl FeatureExtractor {
                     push(l.map_or(f64::NAN, |l| l.quadrature));
                 }
             }
+            if self.config.orders > 0 && self.config.ses_orders > 0 {
+                // The raw fundamental referred to the squared envelope's: the two blocks'
+                // references tied together (features::envelope_orders, "Both blocks on
+                // one reference").
+                let (raw, ses) = (a.orders.first(), a.ses_orders.first());
+                let (re, im) = match (raw, ses) {
+                    (Some(r), Some(e)) => {
+                        let (s, c) = (r.phase_rad - e.phase_rad).sin_cos();
+                        (r.amplitude * c, r.amplitude * s)
+                    }
+                    _ => (f64::NAN, f64::NAN),
+                };
+                push(re);
+                push(im);
+            }
             if self.config.excitation_line {
                 push(a.excitation_line);
             }
@@ -808,6 +823,10 @@ fn build_schema(config: &FeatureConfig, units: &Units) -> FeatureSchema {
                 add(format!("ses_bpfo_k{k}_re"), &sq);
                 add(format!("ses_bpfo_k{k}_im"), &sq);
             }
+        }
+        if config.orders > 0 && config.ses_orders > 0 {
+            add("ord_bpfo_k1_sesref_re".into(), &unit);
+            add("ord_bpfo_k1_sesref_im".into(), &unit);
         }
         if config.excitation_line {
             add("exc_line_amp".into(), &unit);

@@ -85,6 +85,10 @@ pub struct OrderLine {
     pub in_phase: f64,
     /// `Im Y_k`: the quadrature component.
     pub quadrature: f64,
+    /// The line's own phase at the window's start, `arg X_k`, rad (`NaN` when not
+    /// measured); order 1's is the reference of the others, also when its line is
+    /// masked.
+    pub phase_rad: f64,
 }
 
 /// Plan for the order lines of windows of one length: the Hann table and the spectrum
@@ -330,6 +334,7 @@ impl OrderPlan {
                     amplitude: f64::NAN,
                     in_phase: f64::NAN,
                     quadrature: f64::NAN,
+                    phase_rad: if k == 1 && !beyond { phi1 } else { f64::NAN },
                 });
                 continue;
             }
@@ -345,6 +350,7 @@ impl OrderPlan {
                 amplitude,
                 in_phase: re * c - im * s,
                 quadrature: re * s + im * c,
+                phase_rad: im.atan2(re),
             });
         }
     }

@@ -13,6 +13,7 @@ use crate::library::{DefectShape, SignatureLibrary};
 use crate::machine::geometry::BearingGeometry;
 use crate::numeric::gamma::{chi2_isf, chi2_sf};
 
+pub(super) mod align;
 pub(super) mod profile;
 
 /// A record's order-line components as matched: the components, the noise variance of
@@ -57,10 +58,9 @@ impl RunningSums {
     /// features' block noise (`ord_bpfo_noise`, `ses_bpfo_noise`) for every one.
     pub(super) fn add(&mut self, om: &OrderModel, features: &FeatureVector, noise: Option<&[f64]>) {
         let scale = om.scales(self.op.speed_rad_s);
-        for (j, x) in order_components(&om.names, features)
-            .into_iter()
-            .enumerate()
-        {
+        let mut y = order_components(&om.names, features);
+        om.refer_follower(&mut y);
+        for (j, x) in y.into_iter().enumerate() {
             if x.is_finite() {
                 self.y[j] += x * scale[j];
                 self.count[j] += 1;
@@ -145,6 +145,24 @@ pub(super) struct OrderModel {
     /// Per block: whether its phase reference is profiled (a common rotation
     /// `e^{ikδ}` of its lines fitted per hypothesis) instead of taken as measured.
     profiled: Vec<bool>,
+    /// The component range of each block.
+    ranges: Vec<std::ops::Range<usize>>,
+    /// The raw block whose lines are referred to the squared envelope's reference, and
+    /// that block (features `ord_bpfo_k1_sesref_*`: both blocks on one reference, one
+    /// rotation; [`crate::features::envelope_orders`]).
+    follower: Option<(usize, usize)>,
+    /// Per component: it is the real part of a (re, im) pair that a reference rotation
+    /// turns.
+    pair: Vec<bool>,
+    /// Per block: whether its reference is fitted (profiled, and not following
+    /// another's).
+    fitted: Vec<bool>,
+    /// Per block: the pairs (their real parts' components) its fitted rotation turns:
+    /// its own, and a follower's.
+    group: Vec<Vec<usize>>,
+    /// The squared-envelope lines' references aligned across operating nodes
+    /// ([`align`]).
+    alignment: align::Alignment,
 }
 
 /// Axis of an interpolation-error estimate.
@@ -232,6 +250,33 @@ impl OrderModel {
         if names.is_empty() {
             return None;
         }
+        // Both blocks on one reference: the raw fundamental referred to the squared
+        // envelope's replaces its amplitude (two components, order 1), where the library
+        // has it and the raw orders are integrated (their own reference is then noise).
+        let follower = match (
+            raw_block.iter().position(|&r| r),
+            raw_block.iter().position(|&r| !r),
+        ) {
+            (Some(rb), Some(sb))
+                if p_raw > 0
+                    && idx("ord_bpfo_k1_sesref_re").is_some()
+                    && idx("ord_bpfo_k1_sesref_im").is_some() =>
+            {
+                let j = names.iter().position(|n| n == "ord_bpfo_k1_amp")?;
+                names.splice(
+                    j..=j,
+                    [
+                        "ord_bpfo_k1_sesref_re".to_string(),
+                        "ord_bpfo_k1_sesref_im".to_string(),
+                    ],
+                );
+                order.insert(j, 1);
+                block.insert(j, rb);
+                power.insert(j, p_raw);
+                Some((rb, sb))
+            }
+            _ => None,
+        };
         let noise_cols: Vec<usize> = noise_names.iter().filter_map(|n| idx(n)).collect();
         // The level reference: the excitation's line where every entry has it.
         let exc_col = idx("exc_line_amp").filter(|&c| {
@@ -267,11 +312,29 @@ impl OrderModel {
             grid: class_grid(grid),
             shapes: Vec::new(),
             profiled: Vec::new(),
+            ranges: Vec::new(),
+            follower: None,
+            pair: Vec::new(),
+            fitted: Vec::new(),
+            group: Vec::new(),
+            alignment: align::Alignment::default(),
         };
+        om.follower = follower;
+        om.pair = (0..om.names.len())
+            .map(|j| {
+                j + 1 < om.names.len()
+                    && om.names[j].ends_with("_re")
+                    && om.names[j + 1].ends_with("_im")
+                    && om.order[j] == om.order[j + 1]
+                    && om.block[j] == om.block[j + 1]
+            })
+            .collect();
         for e in library.entries() {
             let scale = om.scales(e.inputs.speed_rad_s);
             let f = e.features.values();
-            om.y.push(cols.iter().zip(&scale).map(|(&c, s)| f[c] * s).collect());
+            let mut y: Vec<f64> = cols.iter().map(|&c| f[c]).collect();
+            om.refer_follower(&mut y);
+            om.y.push(y.iter().zip(&scale).map(|(v, s)| v * s).collect());
             om.v.push(
                 om.block
                     .iter()
@@ -294,7 +357,56 @@ impl OrderModel {
             .collect();
         om.shapes = om.grid.keys().map(|k| k.0).collect();
         om.shapes.dedup();
-        om.r2 = om.residuals(grid);
+        om.ranges = om.block_ranges();
+        om.fitted = (0..om.noise_names.len())
+            .map(|b| om.profiled[b] && om.follower.is_none_or(|(f, _)| f != b))
+            .collect();
+        om.group = (0..om.noise_names.len())
+            .map(|b| {
+                if !om.fitted[b] {
+                    return Vec::new();
+                }
+                (0..om.len())
+                    .filter(|&j| {
+                        om.pair[j]
+                            && (om.block[j] == b
+                                || om.follower.is_some_and(|(f, l)| l == b && om.block[j] == f))
+                    })
+                    .collect()
+            })
+            .collect();
+        om.alignment = om.align(grid);
+        let plain = om.residuals(grid);
+        let blocks: Vec<usize> = (0..om.noise_names.len())
+            .filter(|&b| om.aligned_block(b))
+            .collect();
+        om.r2 = if blocks.is_empty() {
+            plain
+        } else {
+            // Speed and excitation residuals of the aligned lines, re and im averaged (the
+            // rotation back mixes them); length and depth as they are ([`align`]).
+            let y = om.y.clone();
+            for (i, yi) in om.y.iter_mut().enumerate() {
+                for &b in &blocks {
+                    align::rotate_pairs(yi, &om.group[b], &om.order, om.alignment.delta[i][b]);
+                }
+            }
+            let [mut rs, mut rx, _, _] = om.residuals(grid);
+            om.y = y;
+            for r2 in [&mut rs, &mut rx] {
+                for row in r2.iter_mut() {
+                    for &b in &blocks {
+                        for &j in &om.group[b] {
+                            let m = 0.5 * (row[j] + row[j + 1]);
+                            row[j] = m;
+                            row[j + 1] = m;
+                        }
+                    }
+                }
+            }
+            let [_, _, rl, rd] = plain;
+            [rs, rx, rl, rd]
+        };
         om.loo = om.loo_summary(grid);
         Some(om)
     }
@@ -483,11 +595,7 @@ impl OrderModel {
             let mut lower = 0.0;
             let mut j = 0;
             while j < n {
-                let paired = self.profiled[self.block[j]]
-                    && j + 1 < n
-                    && self.block[j + 1] == self.block[j]
-                    && self.order[j + 1] == self.order[j]
-                    && self.order[j] > 1;
+                let paired = self.profiled[self.block[j]] && self.pair[j] && j + 1 < n;
                 if paired {
                     if mask[j] && mask[j + 1] {
                         let dq = yq[j].hypot(yq[j + 1]) - yi[j].hypot(yi[j + 1]);
@@ -515,17 +623,24 @@ impl OrderModel {
         let mut chi2 = 0.0;
         for j in 0..=n {
             if j == n || (j > 0 && self.block[j] != self.block[j - 1]) {
-                if self.profiled[self.block[start]] {
+                if self.fitted[self.block[start]] {
                     // The reference's uncertainty: s² = σ_1²/|X_1|², σ_1² the whole
                     // variance of the fundamental's amplitude (the record's noise, the
                     // library's, the interpolation's), |X_1| the hypothesis'.
+                    // Between operating nodes, the reference's own jitter ([`align`]).
                     let y1 = yi[start];
+                    let b = self.block[start];
+                    let jitter: f64 = cs
+                        .iter()
+                        .zip(w)
+                        .map(|(c, &wc)| wc * c.jitter.get(b).copied().unwrap_or(0.0))
+                        .sum();
                     let s2 = if y1 > 0.0 {
-                        vi[start] / (y1 * y1)
+                        vi[start] / (y1 * y1) + jitter
                     } else {
                         f64::INFINITY
                     };
-                    chi2 += self.rotate_to_fit(start..j, yq, mask, yi, vi, s2);
+                    chi2 += self.rotate_to_fit(&self.group[b], yq, mask, yi, vi, s2).0;
                 }
                 start = j;
             }
@@ -551,26 +666,25 @@ impl OrderModel {
     /// noise, variance `s2`) is a nuisance parameter: `δ` minimises the block's `χ²`
     /// plus `δ²/s2`, the reference's own term (a well-measured reference stays put, a
     /// noisy one is free), over a grid of `δ` and then by golden section. Returns that
-    /// term, which belongs to the point's `χ²`.
+    /// term, which belongs to the point's `χ²`, and `δ`.
     fn rotate_to_fit(
         &self,
-        range: std::ops::Range<usize>,
+        group: &[usize],
         yq: &[f64],
         mask: &[bool],
         yi: &mut [f64],
         vi: &[f64],
         s2: f64,
-    ) -> f64 {
-        let mut pairs: Vec<(usize, f64)> = Vec::new();
-        let mut j = range.start + 1;
-        while j + 1 < range.end {
-            if mask[j] && mask[j + 1] && yq[j].is_finite() && yq[j + 1].is_finite() {
-                pairs.push((j, f64::from(self.order[j])));
-            }
-            j += 2;
-        }
+    ) -> (f64, f64) {
+        let mut pairs: Vec<(usize, f64)> = group
+            .iter()
+            .filter(|&&j| mask[j] && mask[j + 1] && yq[j].is_finite() && yq[j + 1].is_finite())
+            .map(|&j| (j, f64::from(self.order[j])))
+            .collect();
+        // Ascending orders (e^{ikδ} is formed by powers of e^{iδ}).
+        pairs.sort_by(|a, b| a.1.total_cmp(&b.1));
         if pairs.is_empty() {
-            return 0.0;
+            return (0.0, 0.0);
         }
         // Per pair: χ²(δ) = Σ A + B·cos kδ + C·sin kδ + D·cos² kδ + E·sin² kδ + G·cos sin.
         let coef: Vec<[f64; 6]> = pairs
@@ -642,12 +756,116 @@ impl OrderModel {
             yi[j] = hr * cs - hi * sn;
             yi[j + 1] = hr * sn + hi * cs;
         }
-        prior(delta)
+        (prior(delta), delta)
     }
 
-    /// Blocks whose phase reference is profiled (each costs the fit a degree of freedom).
+    /// Class `c` at the operating point of the brackets `[speed, excitation, force]`:
+    /// its entries mixed with the brackets' weights, the operating-point model error
+    /// (`g_op`: each bracketed axis' weight of its residuals), or `None` when an entry is
+    /// missing. Between nodes the squared-envelope lines are mixed aligned and turned
+    /// back by the mixed rotation, and carry the reference's jitter ([`align`]); at a
+    /// node the entry is taken as it is.
+    fn class_at(
+        &self,
+        grid: &Grid,
+        c: usize,
+        [bs, be, bf]: [&[(usize, f64)]; 3],
+        g_op: &[(Axis, f64)],
+    ) -> Option<ClassAt> {
+        let n = self.len();
+        let nb = self.noise_names.len();
+        let mut at = ClassAt {
+            y: vec![0.0; n],
+            v: vec![0.0; n],
+            rms: 0.0,
+            rep: 0,
+            model: vec![0.0; n],
+            r2_length: vec![0.0; n],
+            r2_depth: vec![0.0; n],
+            packed: Vec::new(),
+            jitter: vec![0.0; nb],
+        };
+        let blocks: Vec<usize> = (0..nb).filter(|&b| self.aligned_block(b)).collect();
+        let rotate = (bs.len() == 2 || be.len() == 2) && !blocks.is_empty();
+        let (mut mixed, mut w2) = (vec![0.0; nb], 0.0);
+        let mut yr = Vec::with_capacity(n);
+        let mut best_w = -1.0;
+        for &(s, ws) in bs {
+            for &(e, we) in be {
+                for &(f, wf) in bf {
+                    let w = ws * we * wf;
+                    let &i = grid.at.get(&(c, s, e, f))?;
+                    if w > best_w {
+                        best_w = w;
+                        at.rep = i;
+                    }
+                    let yi: &[f64] = if rotate {
+                        yr.clear();
+                        yr.extend_from_slice(&self.y[i]);
+                        for &b in &blocks {
+                            let d = self.alignment.delta[i][b];
+                            align::rotate_pairs(&mut yr, &self.group[b], &self.order, d);
+                            mixed[b] += w * d;
+                        }
+                        &yr
+                    } else {
+                        &self.y[i]
+                    };
+                    w2 += w * w;
+                    for j in 0..n {
+                        at.y[j] += w * yi[j];
+                        at.v[j] += w * self.v[i][j];
+                        at.r2_length[j] += w * self.r2[Axis::Length as usize][i][j];
+                        at.r2_depth[j] += w * self.r2[Axis::Depth as usize][i][j];
+                        for &(axis, g) in g_op {
+                            at.model[j] += w * g * self.r2[axis as usize][i][j];
+                        }
+                    }
+                    at.rms += w * self.rms[i];
+                }
+            }
+        }
+        if rotate {
+            for &b in &blocks {
+                align::rotate_pairs(&mut at.y, &self.group[b], &self.order, -mixed[b]);
+                at.jitter[b] = self.alignment.jitter[c][b] * (1.0 + w2) / 1.5;
+            }
+        }
+        at.pack();
+        Some(at)
+    }
+
+    /// Blocks whose phase reference is fitted (each costs the fit a degree of freedom).
     pub(super) fn profiled_blocks(&self) -> usize {
-        self.profiled.iter().filter(|&&p| p).count()
+        self.fitted.iter().filter(|&&p| p).count()
+    }
+
+    /// Refer a follower block's lines (`y`: the components as read, unscaled) to its
+    /// leader's reference: `Y_k e^{ikΔ}`, `Δ = arg` of the raw fundamental referred to
+    /// the leader's (its first pair), so that `Y_k` is `X_k e^{−ikφ_leader}`. Exact: the
+    /// raw fundamental's phase, however noisy, is the one the raw lines were referred to.
+    fn refer_follower(&self, y: &mut [f64]) {
+        let Some((f, _)) = self.follower else {
+            return;
+        };
+        let r = self.ranges_of(f);
+        let delta = y[r.start + 1].atan2(y[r.start]);
+        if !delta.is_finite() {
+            return;
+        }
+        let pairs: Vec<usize> = (r.start + 2..r.end).filter(|&j| self.pair[j]).collect();
+        align::rotate_pairs(y, &pairs, &self.order, delta);
+    }
+
+    /// The component range of block `b` (also before `ranges` is filled).
+    fn ranges_of(&self, b: usize) -> std::ops::Range<usize> {
+        let start = self.block.iter().position(|&x| x == b).unwrap_or(0);
+        let end = self
+            .block
+            .iter()
+            .rposition(|&x| x == b)
+            .map_or(start, |e| e + 1);
+        start..end
     }
 }
 
@@ -689,6 +907,9 @@ struct ClassAt {
     r2_depth: Vec<f64>,
     /// Per component, what the search reads of it side by side ([`ClassAt::pack`]).
     packed: Vec<[f64; 4]>,
+    /// Per block: the variance of the record's phase reference about the interpolated
+    /// one, rad² (0 at a node; [`align`]).
+    jitter: Vec<f64>,
 }
 
 impl ClassAt {
@@ -859,47 +1080,9 @@ impl OrderModel {
             .map(|(b, a)| (*a, 4.0 * (b[0].1 * b[1].1).powi(2)))
             .collect();
         // Every class at the operating point.
-        let mut yc: Vec<Option<ClassAt>> = Vec::with_capacity(grid.classes.len());
-        'class: for c in 0..grid.classes.len() {
-            let mut at = ClassAt {
-                y: vec![0.0; n],
-                v: vec![0.0; n],
-                rms: 0.0,
-                rep: 0,
-                model: vec![0.0; n],
-                r2_length: vec![0.0; n],
-                r2_depth: vec![0.0; n],
-                packed: Vec::new(),
-            };
-            let mut best_w = -1.0;
-            for &(s, ws) in &bs {
-                for &(e, we) in &be {
-                    for &(f, wf) in &bf {
-                        let w = ws * we * wf;
-                        let Some(&i) = grid.at.get(&(c, s, e, f)) else {
-                            yc.push(None);
-                            continue 'class;
-                        };
-                        if w > best_w {
-                            best_w = w;
-                            at.rep = i;
-                        }
-                        for j in 0..n {
-                            at.y[j] += w * self.y[i][j];
-                            at.v[j] += w * self.v[i][j];
-                            at.r2_length[j] += w * self.r2[Axis::Length as usize][i][j];
-                            at.r2_depth[j] += w * self.r2[Axis::Depth as usize][i][j];
-                            for &(axis, g) in &g_op {
-                                at.model[j] += w * g * self.r2[axis as usize][i][j];
-                            }
-                        }
-                        at.rms += w * self.rms[i];
-                    }
-                }
-            }
-            at.pack();
-            yc.push(Some(at));
-        }
+        let yc: Vec<Option<ClassAt>> = (0..grid.classes.len())
+            .map(|c| self.class_at(grid, c, [&bs, &be, &bf], &g_op))
+            .collect();
         // χ² of the record against components `y` with component variances `var(j)`
         // (noise of the record and of the library, and model error).
         let d2 = |y: &[f64], var: &dyn Fn(usize) -> f64| -> f64 {

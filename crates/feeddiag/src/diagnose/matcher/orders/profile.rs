@@ -86,41 +86,9 @@ impl OrderModel {
             .filter(|(b, _)| b.len() == 2)
             .map(|(b, a)| (*a, 4.0 * (b[0].1 * b[1].1).powi(2)))
             .collect();
-        let mut yc: Vec<Option<ClassAt>> = Vec::with_capacity(grid.classes.len());
-        'class: for c in 0..grid.classes.len() {
-            let mut at = ClassAt {
-                y: vec![0.0; n],
-                v: vec![0.0; n],
-                rms: 0.0,
-                rep: 0,
-                model: vec![0.0; n],
-                r2_length: vec![0.0; n],
-                r2_depth: vec![0.0; n],
-                packed: Vec::new(),
-            };
-            for &(s, ws) in &bs {
-                for &(e, we) in &be {
-                    for &(f, wf) in &bf {
-                        let w = ws * we * wf;
-                        let Some(&i) = grid.at.get(&(c, s, e, f)) else {
-                            yc.push(None);
-                            continue 'class;
-                        };
-                        for j in 0..n {
-                            at.y[j] += w * self.y[i][j];
-                            at.v[j] += w * self.v[i][j];
-                            at.r2_length[j] += w * self.r2[Axis::Length as usize][i][j];
-                            at.r2_depth[j] += w * self.r2[Axis::Depth as usize][i][j];
-                            for &(axis, g) in &g_op {
-                                at.model[j] += w * g * self.r2[axis as usize][i][j];
-                            }
-                        }
-                    }
-                }
-            }
-            at.pack();
-            yc.push(Some(at));
-        }
+        let yc: Vec<Option<ClassAt>> = (0..grid.classes.len())
+            .map(|c| self.class_at(grid, c, [&bs, &be, &bf], &g_op))
+            .collect();
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
         let (nl, nd) = (grid.lengths.len(), grid.depths.len());
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
