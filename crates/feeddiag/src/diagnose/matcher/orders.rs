@@ -160,6 +160,11 @@ pub(super) struct OrderModel {
     /// Per block: the pairs (their real parts' components) its fitted rotation turns:
     /// its own, and a follower's.
     group: Vec<Vec<usize>>,
+    /// Per class and component of an aligned group: the mean over the class's entries of
+    /// the larger of the speed and excitation leave-one-node-out residuals (of the
+    /// aligned lines): the model error between nodes, which does not vanish towards a
+    /// node as a smooth error would ([`align`]).
+    jitter_r2: Vec<Vec<f64>>,
     /// The squared-envelope lines' references aligned across operating nodes
     /// ([`align`]).
     alignment: align::Alignment,
@@ -317,6 +322,7 @@ impl OrderModel {
             pair: Vec::new(),
             fitted: Vec::new(),
             group: Vec::new(),
+            jitter_r2: Vec::new(),
             alignment: align::Alignment::default(),
         };
         om.follower = follower;
@@ -407,6 +413,27 @@ impl OrderModel {
             let [_, _, rl, rd] = plain;
             [rs, rx, rl, rd]
         };
+        if !blocks.is_empty() {
+            let n = om.len();
+            let mut sum = vec![vec![0.0; n]; grid.classes.len()];
+            let mut count = vec![0usize; grid.classes.len()];
+            for (&(c, _, _, _), &i) in &grid.at {
+                count[c] += 1;
+                for &b in &blocks {
+                    for &j in &om.group[b] {
+                        for j in [j, j + 1] {
+                            sum[c][j] += om.r2[Axis::Speed as usize][i][j]
+                                .max(om.r2[Axis::Excitation as usize][i][j]);
+                        }
+                    }
+                }
+            }
+            om.jitter_r2 = sum
+                .into_iter()
+                .zip(count)
+                .map(|(v, k)| v.into_iter().map(|x| x / k.max(1) as f64).collect())
+                .collect();
+        }
         om.loo = om.loo_summary(grid);
         Some(om)
     }
@@ -787,6 +814,16 @@ impl OrderModel {
         };
         let blocks: Vec<usize> = (0..nb).filter(|&b| self.aligned_block(b)).collect();
         let rotate = (bs.len() == 2 || be.len() == 2) && !blocks.is_empty();
+        // Components whose model error between nodes is the jitter's.
+        let mut jittery = vec![false; n];
+        if rotate {
+            for &b in &blocks {
+                for &j in &self.group[b] {
+                    jittery[j] = true;
+                    jittery[j + 1] = true;
+                }
+            }
+        }
         let (mut mixed, mut w2) = (vec![0.0; nb], 0.0);
         let mut yr = Vec::with_capacity(n);
         let mut best_w = -1.0;
@@ -817,6 +854,9 @@ impl OrderModel {
                         at.v[j] += w * self.v[i][j];
                         at.r2_length[j] += w * self.r2[Axis::Length as usize][i][j];
                         at.r2_depth[j] += w * self.r2[Axis::Depth as usize][i][j];
+                        if jittery[j] {
+                            continue;
+                        }
                         for &(axis, g) in g_op {
                             at.model[j] += w * g * self.r2[axis as usize][i][j];
                         }
@@ -826,6 +866,11 @@ impl OrderModel {
             }
         }
         if rotate {
+            for j in 0..n {
+                if jittery[j] {
+                    at.model[j] = self.jitter_r2[c][j] * (1.0 + w2) / 1.5;
+                }
+            }
             for &b in &blocks {
                 align::rotate_pairs(&mut at.y, &self.group[b], &self.order, -mixed[b]);
                 at.jitter[b] = self.alignment.jitter[c][b] * (1.0 + w2) / 1.5;
@@ -1229,10 +1274,16 @@ impl OrderModel {
         // on an order (within half a bin, where it cannot be told from the order's own
         // line) one. The healthy entry must also be rejected without the order that
         // departs most from it.
-        let robust = healthy.is_none_or(|h| {
+        let robust = healthy.map(|h| {
+            // Per order of the raw spectrum, where a foreign line sits: not the squared
+            // envelope's lines (a tone in the record puts no line at the orders of BPFO
+            // into its band's envelope, and an accelerometer library's weak defect
+            // departs from the healthy entry mostly in its envelope's fundamental:
+            // measured, development seed 9151, 8 of 11 `no_match` were such defects
+            // called healthy-but-unfit when their envelope's fundamental was left out).
             let mut per: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
             for j in 0..n {
-                if !mask[j] {
+                if !mask[j] || !self.raw_block[self.block[j]] {
                     continue;
                 }
                 let d = yq[j] - h.y[j];
@@ -1244,11 +1295,23 @@ impl OrderModel {
             }
             match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
                 Some((worst, comps)) if nu > comps => {
-                    d2_healthy - worst > chi2_isf((nu - comps) as f64, config.false_alarm)
+                    let rest = (d2_healthy - worst, nu - comps);
+                    if rest.0 > chi2_isf(rest.1 as f64, config.false_alarm) {
+                        None
+                    } else {
+                        Some(rest)
+                    }
                 }
-                _ => true,
+                _ => None,
             }
         });
+        // The healthy entry's fit without the order that departs most, when only that
+        // order rejects it: the record is healthy but for one line (a foreign one), and
+        // its quality is the rest's (before, `no_match`: measured, development seed 9151,
+        // 8 of the 11 `no_match` were weak defects, 1–6 µm, rejected by χ² 66–77 against
+        // a threshold of 61, not without their worst raw order).
+        let robust_rest = robust.flatten().filter(|_| d2_healthy > threshold);
+        let robust = robust.is_none_or(|r| r.is_none());
         let defect = d2_healthy > threshold && robust && best.is_some();
         let d2_min = d2_least.min(d2_healthy);
         // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
@@ -1335,8 +1398,8 @@ impl OrderModel {
                 "none",
                 healthy_share,
                 1,
-                d2_healthy,
-                nu,
+                robust_rest.map_or(d2_healthy, |r| r.0),
+                robust_rest.map_or(nu, |r| r.1),
             ),
         };
         let p_fit = chi2_sf(dof_fit as f64, d2_fit);
