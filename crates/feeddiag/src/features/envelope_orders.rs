@@ -76,6 +76,32 @@
 //!   the periodic squared envelope is `Σ |E_k|² cos(2πkfτ')`), and a scalar delay would
 //!   need its own noise model in the χ².
 //!
+//! # Both blocks on one reference (issue 11, third pass)
+//! The squared envelope cannot tell a defect of length `L` from one of about
+//! `13.25 mm − L` (measured; 13.25 mm is the ball spacing in defect length): a burst
+//! pair `τ` apart and one `T − τ` apart differ only in which burst comes first, and
+//! entry and exit ring the mode nearly alike (burst heights 0.95 and 1.0 in the
+//! noise-free records of a 5 mm rectangle at 14 rad/s). Referred to the fundamental,
+//! the mirror's lines are nearly the complex conjugates of the truth's (`L` = 3.5 and
+//! 9.75 mm at 16 rad/s: `Y_2` = −0.0078 − 0.0054i against −0.0071 + 0.0050i), which a
+//! rotation `e^{ikδ}` of 0.1–0.15 rad nearly reaches. So wherever the phase reference
+//! is loose (between operating nodes, where it jitters: `diagnose::matcher`'s `align`)
+//! the match chose the mirror: in development seed 9150 (150 cases), 20 of the 30
+//! largest length errors had `L + L̂` = 13.1–13.4 mm. What tells them apart is the
+//! sign of the defect's displacement pulse: the mirror is the truth's train with its
+//! sign flipped. The raw orders carry it, but each block was referred to its own
+//! fundamental, and the raw one lies under the noise in acceleration, so the raw
+//! block's fitted rotation absorbed the sign (a rotation by π is `(−1)^k`). Now the
+//! raw fundamental referred to the squared envelope's, `X_1 e^{−iφ_1,ses}`, is a
+//! feature (`ord_bpfo_k1_sesref_re`, `_im`, wherever both blocks are configured); the
+//! matcher refers the raw lines to the envelope's reference with it (exactly: the raw
+//! fundamental's phase, however noisy, is the one the raw lines were referred to) and
+//! fits one rotation for both blocks. Integrated, the raw orders 4–8 of a deep
+//! rectangle stand 2–2.6 σ above a 20 dB record's noise, so the sign is worth about 20
+//! in `χ²` against the mirror. Measured (`feeddiag eval`, development seed 9151, 400
+//! defects + 50 healthy, between nodes): length error p90 3.79 → 0.83 mm, rectangles
+//! 3.27 → 0.08 mm (with the alignment of the envelope's references in both).
+//!
 //! # What it cannot tell
 //! - **Weak defects**: a defect shallower than the saturation depth (≈ 2.4 µm), or a
 //!   triangle or half-sine whose ramps ease the ball in and out, rings the structure

@@ -866,10 +866,8 @@ impl OrderModel {
             }
         }
         if rotate {
-            for j in 0..n {
-                if jittery[j] {
-                    at.model[j] = self.jitter_r2[c][j] * (1.0 + w2) / 1.5;
-                }
+            for (j, _) in jittery.iter().enumerate().filter(|(_, &x)| x) {
+                at.model[j] = self.jitter_r2[c][j] * (1.0 + w2) / 1.5;
             }
             for &b in &blocks {
                 align::rotate_pairs(&mut at.y, &self.group[b], &self.order, -mixed[b]);
@@ -1275,15 +1273,9 @@ impl OrderModel {
         // line) one. The healthy entry must also be rejected without the order that
         // departs most from it.
         let robust = healthy.map(|h| {
-            // Per order of the raw spectrum, where a foreign line sits: not the squared
-            // envelope's lines (a tone in the record puts no line at the orders of BPFO
-            // into its band's envelope, and an accelerometer library's weak defect
-            // departs from the healthy entry mostly in its envelope's fundamental:
-            // measured, development seed 9151, 8 of 11 `no_match` were such defects
-            // called healthy-but-unfit when their envelope's fundamental was left out).
             let mut per: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
             for j in 0..n {
-                if !mask[j] || !self.raw_block[self.block[j]] {
+                if !mask[j] {
                     continue;
                 }
                 let d = yq[j] - h.y[j];

@@ -14,15 +14,18 @@
 //! 0.1 rad/s, `F0 = 0` and 50 N): the bursts are periodic at the kinematic BPFO to 0.001
 //! cycle, but the referred lines depart from a smooth curve in speed by a common
 //! rotation `e^{ikδ}`, `|δ|` 0.01–0.1 rad, with no pattern a denser axis could follow
-//! (a 0.1 rad/s axis would be needed). Between two speed nodes the linear interpolation
-//! of the referred lines then misses a directly simulated entry by a median `χ²` of 900
-//! (rectangles; 80 half-sines, 18 triangles) in units of a 20 dB record's noise, over 15
-//! components — the interpolation error of the raw orders is under 3. Letting the
-//! query's rotation free brings it to 70; aligning the library's entries first, then
-//! freeing it, to 38 (p90 30 000 → 940); on the excitation axis (20 Hz nodes) the
-//! median goes 34 → 3 (`/tmp`-style study: a small grid with speeds every 1 rad/s and
-//! excitations every 10 Hz, noise-free and at 20 dB, nodes left out and predicted from
-//! their neighbours; the README, "Accelerometer records", gives the commands).
+//! (a 0.1 rad/s axis would be needed). In the shipped library the rotation between
+//! neighbouring speed nodes is 0.03–0.06 rad RMS for deep defects. Between two speed
+//! nodes the linear interpolation of the referred lines then misses a directly
+//! simulated entry by a median `χ²` of 900 for rectangles (80 half-sines, 18
+//! triangles), in units of a 20 dB record's noise, over 15 components; the raw orders'
+//! interpolation error is under 3. Letting the record's rotation free brings it to 70;
+//! aligning the library's entries first, then freeing it, to 38 (p90 30 000 → 940); on
+//! the excitation axis (20 Hz nodes) the median goes 34 → 3. (`docs/accel-interp/`:
+//! small grids with speeds every 1 rad/s and excitations every 10 Hz, noise-free and at
+//! 20 dB, each inner node predicted from its neighbours.) The loose reference is also
+//! what let the match take a defect of length `L` for its mirror `13.25 mm − L`
+//! ([`crate::features::envelope_orders`], "Both blocks on one reference").
 //!
 //! # What is done
 //! - **Alignment.** Per class, each entry's lines of every fitted non-raw block are
@@ -40,9 +43,16 @@
 //!   reference's `s²` in `point_chi2_fitted`, scaled to the weights (`(1 + Σw²)/1.5`:
 //!   the leave-one-out residual at mid-cell has 1.5 times a node's variance). At a
 //!   node it is 0 (the record's jitter is the entry's).
-//! - The leave-one-node-out residuals of the components on the speed and excitation
-//!   axes are taken on the aligned lines (their re and im averaged, as the rotation back
-//!   mixes them); those on length and depth as before.
+//! - **The model error between nodes.** What alignment leaves of the jitter is not a
+//!   smooth interpolation error: it does not fall towards a node as `4·(t(1−t))²` says.
+//!   The aligned group's components take, between nodes, the class's mean of the larger
+//!   of their speed and excitation leave-one-node-out residuals (of the aligned lines,
+//!   re and im averaged, as the rotation back mixes them), scaled as the jitter; those on
+//!   length and depth as before. (Measured, development seed 9151, 400 + 50 cases: with
+//!   the smooth weight coverage 93.7 % and `no_match` 5.8 %, with this 97.5 % and 2.4 %,
+//!   the length p90 0.83 mm in both.)
+//! - A raw block that follows the envelope's reference (features `ord_bpfo_k1_sesref_*`)
+//!   is turned with it: aligned by the same `δ_i`, fitted by the same rotation.
 
 use super::OrderModel;
 use crate::diagnose::matcher::grid::Grid;
@@ -236,5 +246,37 @@ impl OrderModel {
             }
         }
         al
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A rotation by `δ` turns order `k`'s pair by `kδ` and leaves order 1's amplitude;
+    /// `−δ` undoes it.
+    #[test]
+    fn pairs_turn_by_their_order() {
+        // [|X_1|, re_2, im_2, re_3, im_3]
+        let order = [1, 2, 2, 3, 3];
+        let y0 = vec![0.5, 1.0, 0.0, 0.0, 2.0];
+        let mut y = y0.clone();
+        rotate_pairs(&mut y, &[1, 3], &order, 0.25);
+        assert_eq!(y[0], 0.5);
+        assert!((y[1] - 0.5f64.cos()).abs() < 1e-15 && (y[2] - 0.5f64.sin()).abs() < 1e-15);
+        assert!((y[3] + 2.0 * 0.75f64.sin()).abs() < 1e-15);
+        assert!((y[4] - 2.0 * 0.75f64.cos()).abs() < 1e-15);
+        rotate_pairs(&mut y, &[1, 3], &order, -0.25);
+        for (a, b) in y.iter().zip(&y0) {
+            assert!((a - b).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn nearest_turn_keeps_rotations_continuous() {
+        let tau = 2.0 * std::f64::consts::PI;
+        assert!((nearest_turn(-3.1, 3.1) - (tau - 3.1)).abs() < 1e-12);
+        assert!((nearest_turn(0.2, 0.0) - 0.2).abs() < 1e-12);
+        assert!((nearest_turn(0.2 + 2.0 * tau, 0.1) - 0.2).abs() < 1e-12);
     }
 }
