@@ -92,6 +92,16 @@
 //! 7.8 → 3.3 %, confident wrong answers 4 → 2, p90 4.6 → 4.7 mm: between operating
 //! nodes the interpolation's error, not the reference, limits the accelerometer's
 //! length (README, "Accelerometer").
+//!
+//! Between operating nodes (issue 11, third pass; `orders/align.rs`): the envelope's
+//! reference jitters from node to node, so the library's envelope lines are aligned
+//! across speed and excitation nodes, mixed aligned and turned back, with the jitter in
+//! the reference's prior and in the model error; and an accelerometer library's raw
+//! orders are referred to the envelope's reference (feature `ord_bpfo_k1_sesref_*`) and
+//! turned by the same fitted rotation, which tells a length from its mirror
+//! `13.25 mm − L` ([`crate::features::envelope_orders`]). A record the healthy entry
+//! fits but for its worst order (the robust detection test, 4.) is healthy with the
+//! quality of the rest, not `no_match`.
 
 //! # Generic feature distance (other libraries)
 //! 1. **Operating point.** The entries of the record's speed, excitation and force: the
