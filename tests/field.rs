@@ -485,3 +485,75 @@ fn eval_tacholess() {
     assert_eq!(r["false_alarm_rate"].as_f64().unwrap(), 0.0);
     assert_eq!(r["confident_wrong"], 0);
 }
+
+/// A foreign tone on an order (0.1 Hz off order 3 of BPFO, where its frequency cannot
+/// tell it from the order's own line, so it is not masked): the healthy record's fit
+/// fails with it (every hypothesis predicts a line tens of dB weaker there), and is made
+/// again without order 3 — healthy, not `no_match`, order 3 reported as left out; a
+/// defect record with the same tone is sized with its interval holding the length
+/// (matcher/outliers.rs; the seeds here, 9351–9352, were not used while developing it).
+#[test]
+fn a_foreign_tone_on_an_order_is_left_out_of_the_fit() {
+    use feeddiag::diagnose::matcher::{Matcher, OperatingPoint};
+    use feeddiag::library::{DefectNode, DefectShape, Grid, SignatureLibrary};
+    use feeddiag::simulate::{simulate, Quantity};
+    let library = SignatureLibrary::load(std::path::Path::new(LIB)).unwrap();
+    let grid = Grid::load(std::path::Path::new("signatures/liu2023/grid.toml")).unwrap();
+    let mut matcher = Matcher::new(&library).unwrap();
+    let op = OperatingPoint {
+        speed_rad_s: 14.5,
+        excitation_hz: 110.0,
+        force_n: 50.0,
+        quantity: Quantity::Displacement,
+    };
+    for (shape, length, seed) in [
+        (DefectShape::None, 0.0, 9351),
+        (DefectShape::Rectangle, 5.3, 9352),
+    ] {
+        let healthy = shape == DefectShape::None;
+        let node = DefectNode {
+            shape,
+            depth_mm: if healthy { 0.0 } else { 0.05 },
+            length_mm: length,
+            width_mm: if healthy { 0.0 } else { 3.0 },
+        };
+        let problem = grid.problem(&node, 14.5, 110.0, 50.0);
+        let traj = simulate(&problem, &grid.simulation_spec()).unwrap();
+        let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
+        let n = rec.samples.len() as f64;
+        let mean = rec.samples.iter().sum::<f64>() / n;
+        let rms = (rec.samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        // White noise at 20 dB.
+        let mut g = feeddiag::noise::Gaussian::new(seed);
+        for x in rec.samples.iter_mut() {
+            *x += 0.1 * rms * g.sample();
+        }
+        let clean = matcher.estimate_record_at(&rec, &op).unwrap();
+        assert!(!clean.no_match && clean.defect == !healthy, "{clean:?}");
+        let bpfo = clean.lines.as_ref().unwrap().bpfo_hz;
+        // The tone: 5 % of the record's RMS, 0.1 Hz above order 3.
+        let (f, fs) = (3.0 * bpfo + 0.1, rec.meta.sample_rate_hz);
+        for (i, x) in rec.samples.iter_mut().enumerate() {
+            *x += 0.05 * rms * (2.0 * std::f64::consts::PI * f * i as f64 / fs + 0.7).sin();
+        }
+        let e = matcher.estimate_record_at(&rec, &op).unwrap();
+        let lines = e.lines.as_ref().unwrap();
+        assert!(!e.no_match, "{e:?}");
+        assert_eq!(e.defect, !healthy, "{e:?}");
+        assert!(lines.masked_orders.contains(&3), "{lines:?}");
+        assert!(
+            lines
+                .warnings
+                .iter()
+                .any(|w| w.contains("order 3") && w.contains("left out of the fit")),
+            "{lines:?}"
+        );
+        if !healthy {
+            assert!(
+                e.length_mm.low <= length && length <= e.length_mm.high,
+                "{:?}",
+                e.length_mm
+            );
+        }
+    }
+}

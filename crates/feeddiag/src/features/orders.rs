@@ -41,7 +41,9 @@
 //!   a phase-free comb `S(f) = Σ_k min(|X(k·f)|²/σ_k², 20)` over the orders (a zoom DFT
 //!   at exactly `k·f`), on a grid of a fifth of a bin at the highest order over twice
 //!   the tolerance, refined by golden section; the fundamental moves only when the comb
-//!   is significant and fits significantly better than at the kinematic BPFO (so a
+//!   is significant, also without its largest term (one foreign line in one order's
+//!   span and the noise peaks the search picks in the others make no comb), and fits
+//!   significantly better than at the kinematic BPFO (so a
 //!   record at the exact speed is measured where the library's entries were, and a
 //!   search cannot pick noise peaks), and a best comb beyond the tolerance is reported
 //!   ([`SearchOutcome::Beyond`]) rather than used. The capped comb is flat wherever its
@@ -50,7 +52,9 @@
 //!   when two orders make it); so the strong lines (below) that lie on two or more orders
 //!   of one fundamental in the doubled range, one of them more than half a bin off its
 //!   kinematic order, place the comb themselves: beyond the tolerance it is `Beyond`
-//!   whatever the comb statistic, within it `Found` when the comb there is significant;
+//!   whatever the comb statistic, within it `Found` when the comb there is significant
+//!   and not significantly below the plateau's best (the comb's maximum is no better
+//!   place on its plateau than the lines');
 //!   a tacholess record is searched over a whole speed range by
 //!   [`OrderPlan::comb_search`];
 //! - find the excitation (the strongest strong line in a band, not an order line unless
@@ -934,17 +938,19 @@ impl OrderPlan {
                 let mut tapered = std::mem::take(&mut self.tapered);
                 self.taper(cleaned, 0.0, &mut tapered);
                 let (mut freqs, mut xs) = (Vec::with_capacity(used.len()), Vec::new());
-                let mut comb = |f: f64| -> f64 {
+                // The capped comb at `f` and its largest term.
+                let mut comb_terms = |f: f64| -> (f64, f64) {
                     freqs.clear();
                     freqs.extend(used.iter().map(|&k| k * f));
                     self.lines_at(Samples::Tapered(&tapered), &freqs, fs, &mut xs);
                     xs.iter()
                         .zip(&var)
-                        .map(|(&(re, im), &v)| {
-                            ((re * re + im * im) / v.max(f64::MIN_POSITIVE)).min(COMB_CAP)
+                        .fold((0.0, 0.0), |(sum, big), (&(re, im), &v)| {
+                            let t = ((re * re + im * im) / v.max(f64::MIN_POSITIVE)).min(COMB_CAP);
+                            (sum + t, f64::max(big, t))
                         })
-                        .sum()
                 };
+                let mut comb = |f: f64| comb_terms(f).0;
                 let (lo, hi) = (base_hz * (1.0 - span), base_hz * (1.0 + span));
                 let step = 0.2 * df / kt;
                 let steps = (((hi - lo) / step).ceil() as usize).max(2);
@@ -964,23 +970,33 @@ impl OrderPlan {
                 );
                 let (bf, bv) = if bv >= best.1 { (bf, bv) } else { best };
                 let kin = comb(base_hz);
+                // The comb at its best without its largest term: a foreign line within
+                // the span of one order (capped at `COMB_CAP`) and the noise peaks of the
+                // other orders, picked by the search, make no comb (a defect changes many
+                // orders; detection holds the healthy entry to the same rule).
+                let robust = bv - comb_terms(bf).1;
                 let looks = (2.0 * span * base_hz * kt / df).max(1.0);
                 let threshold =
                     crate::numeric::gamma::chi2_isf(2.0 * used.len() as f64, 1e-3 / looks);
+                let robust_threshold = crate::numeric::gamma::chi2_isf(
+                    2.0 * (used.len().saturating_sub(1)).max(1) as f64,
+                    1e-3 / looks,
+                );
                 // A best comb on the edge of the doubled range is no located line: it
                 // may lie anywhere beyond.
                 let interior = (bf - lo) > 1.5 * step && (hi - bf) > 1.5 * step;
-                let outcome = if bv > threshold && bv - kin > COMB_IMPROVEMENT {
-                    if (bf / base_hz - 1.0).abs() <= s {
-                        SearchOutcome::Found
-                    } else if interior {
-                        SearchOutcome::Beyond
+                let outcome =
+                    if bv > threshold && robust > robust_threshold && bv - kin > COMB_IMPROVEMENT {
+                        if (bf / base_hz - 1.0).abs() <= s {
+                            SearchOutcome::Found
+                        } else if interior {
+                            SearchOutcome::Beyond
+                        } else {
+                            SearchOutcome::Kinematic
+                        }
                     } else {
                         SearchOutcome::Kinematic
-                    }
-                } else {
-                    SearchOutcome::Kinematic
-                };
+                    };
                 // The strong lines themselves: two or more on the orders of one
                 // fundamental in the doubled range, off the kinematic orders, are the
                 // defect's comb. The capped comb is flat over the span where its strong
@@ -1000,13 +1016,28 @@ impl OrderPlan {
                     Some(fl) if (fl / base_hz - 1.0).abs() > s => {
                         // Beyond the search: no size at any comb statistic (a wrong speed
                         // makes the defect's strong lines look foreign otherwise).
-                        (SearchOutcome::Beyond, fl, comb(fl))
+                        (SearchOutcome::Beyond, fl, comb_terms(fl).0)
                     }
                     Some(fl) if outcome != SearchOutcome::Found => {
                         // Strong lines more than half a bin off the kinematic orders are
                         // no noise to stay put against: significance alone moves it.
-                        let vl = comb(fl);
+                        let vl = comb_terms(fl).0;
                         if vl > threshold {
+                            (SearchOutcome::Found, fl, vl)
+                        } else {
+                            (outcome, bf, bv)
+                        }
+                    }
+                    Some(fl) if (fl - bf).abs() > 0.5 * df / kt => {
+                        // The comb found a point of its plateau; the strong lines place
+                        // the fundamental there to a fraction of a bin, unless their comb
+                        // is significantly worse than the plateau's best (two foreign
+                        // lines that happen to lie on two orders of some frequency).
+                        // Measured: a 7.2 mm triangle, the speed 1.5 % off, measured at
+                        // −2.7 % with its orders 3, 5 and 7 taken for foreign lines
+                        // (development seed 9245).
+                        let vl = comb_terms(fl).0;
+                        if vl > threshold && vl > bv - COMB_IMPROVEMENT {
                             (SearchOutcome::Found, fl, vl)
                         } else {
                             (outcome, bf, bv)

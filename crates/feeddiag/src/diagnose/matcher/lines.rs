@@ -14,7 +14,10 @@
 //! order's span from making a comb), on a grid of a fifth of a bin at the highest order
 //! over ±2·[`SEARCH`], refined by golden section. The fundamental moves off the
 //! kinematic BPFO only when the comb is significant (`S` above the χ²₂ₖ point of
-//! 10⁻³ divided by the number of independent frequencies searched) *and* fits
+//! 10⁻³ divided by the number of independent frequencies searched, and `S` less its
+//! largest term above the χ²₂₍ₖ₋₁₎ point: measured, a healthy record with a foreign
+//! tone 0.8 Hz off order 8 was measured at −2.5 % slip and called a 1 mm defect,
+//! development seed 9242) *and* fits
 //! significantly better than at the kinematic BPFO (`S(f) − S(f_kin) > 10.83`, χ²₁ at
 //! 10⁻³): a record at the exact speed is measured where the library's entries are.
 //! The orders are then measured at `f`, whose phases referred to the fundamental's do
@@ -186,4 +189,28 @@ pub(super) fn attach(e: &mut super::Estimate, reports: Vec<LineReport>) {
         e.depth_mm = super::DepthInterval::NONE;
     }
     e.lines = Some(first);
+}
+
+/// Report the orders `left_out` of the fit ([`super::outliers`]) on an estimate whose
+/// lines are attached: in `masked_orders`, with a warning each (`bpfo_hz` where no
+/// line report says where the orders were measured).
+pub(super) fn left_out(e: &mut super::Estimate, left_out: &[u32], bpfo_hz: f64) {
+    let Some(r) = e.lines.as_mut() else {
+        return;
+    };
+    let f = if r.bpfo_hz.is_finite() {
+        r.bpfo_hz
+    } else {
+        bpfo_hz
+    };
+    for &k in left_out {
+        if !r.masked_orders.contains(&k) {
+            r.masked_orders.push(k);
+        }
+        r.warnings.push(format!(
+            "order {k} of BPFO ({:.2} Hz) departs from every hypothesis of the library (a foreign line on the order?): left out of the fit",
+            f64::from(k) * f
+        ));
+    }
+    r.masked_orders.sort_unstable();
 }

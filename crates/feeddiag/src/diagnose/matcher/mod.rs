@@ -24,7 +24,10 @@
 //!    components (`dof` of them); several windows average `y_q` and divide `σ_q²` by
 //!    their number.
 //! 4. **Detection**: a defect when the healthy entry is rejected: `χ²_healthy` above the
-//!    `1 − false_alarm` point of `χ²_dof` (default 1e-3 per window). This test uses only
+//!    `1 − false_alarm` point of `χ²_dof` (default 1e-3 per window), and also without
+//!    the order that departs most from it, and without order 1's amplitude with the
+//!    phase reference free (a foreign line on one order, or on order 1, whose phase
+//!    every other order is referred to). This test uses only
 //!    the record's own noise floor, so it holds at any SNR, not only the library's.
 //! 5. **Size and shape**: `χ²` on a search grid over (shape, length, log-depth), 10
 //!    steps per length cell and 4 per depth cell, bilinear between the class nodes. The
@@ -49,7 +52,9 @@
 //!    (`exc_line_amp`) where the library holds it, else the RMS: in displacement the RMS
 //!    is the excitation's response, which a defect changes by a few per cent, but in
 //!    acceleration a deep defect's ringing doubles it, while the excitation's line moves
-//!    by under 2 % (issue 11).
+//!    by under 2 % (issue 11). A fit that fails is made again without one, then two,
+//!    raw orders `k ≥ 2` that no hypothesis explains (a foreign line on the order;
+//!    `matcher/outliers.rs`), reported in `masked_orders` with a warning.
 //!
 //! # Blocks of components (accelerometer libraries)
 //! A library may hold the squared-envelope orders `ses_bpfo_*`
@@ -476,6 +481,7 @@ mod generic;
 mod grid;
 pub mod lines;
 mod orders;
+mod outliers;
 pub mod speed;
 
 pub use lines::LineReport;
@@ -762,7 +768,23 @@ impl Matcher {
                 rms,
             };
             let mut e = om.estimate(&self.grid, &self.config, &query, &op_m)?;
+            // (A fundamental beyond the search makes it `no_match` whatever the fit.)
+            let beyond = reports
+                .iter()
+                .any(|r| r.search == crate::features::orders::SearchOutcome::Beyond);
+            let left_out = if self.config.measure.foreign_lines && !beyond {
+                match outliers::refit(om, &self.grid, &self.config, &query, &op_m, &e)? {
+                    Some((refit, k)) => {
+                        e = refit;
+                        k
+                    }
+                    None => Vec::new(),
+                }
+            } else {
+                Vec::new()
+            };
             lines::attach(&mut e, reports);
+            lines::left_out(&mut e, &left_out, om.bpfo(op_m.speed_rad_s));
             return Ok(e);
         }
         let windows: Vec<FeatureVector> = windows.iter().map(|(w, _)| (*w).clone()).collect();

@@ -303,6 +303,24 @@ impl OrderModel {
         self.names.len()
     }
 
+    /// The raw-spectrum components of each order `k ≥ 2`: the orders a foreign line in
+    /// the record's spectrum can fall on and be left out of a fit
+    /// ([`super::outliers`]; order 1 is every other order's phase reference).
+    pub(super) fn raw_orders(&self) -> Vec<(u32, Vec<usize>)> {
+        let mut out: Vec<(u32, Vec<usize>)> = Vec::new();
+        for j in 0..self.len() {
+            let k = self.order[j];
+            if k < 2 || !self.raw_block[self.block[j]] {
+                continue;
+            }
+            match out.iter_mut().find(|e| e.0 == k) {
+                Some(e) => e.1.push(j),
+                None => out.push((k, vec![j])),
+            }
+        }
+        out
+    }
+
     /// The scale of each component at motor speed `speed_rad_s`: `(2π k f)^−p` for the
     /// integrated raw orders (f = BPFO), 1 otherwise (exactly, so that a displacement
     /// library's components are the features themselves).
@@ -648,6 +666,52 @@ impl OrderModel {
     /// Blocks whose phase reference is profiled (each costs the fit a degree of freedom).
     pub(super) fn profiled_blocks(&self) -> usize {
         self.profiled.iter().filter(|&&p| p).count()
+    }
+
+    /// `χ²` of the record against hypothesis `h` with the raw-spectrum blocks' order-1
+    /// amplitude left out and their phase reference free (the common rotation `e^{ikδ}`
+    /// fitted without a prior), and the degrees of freedom that leaves (components
+    /// compared less one per such block). A foreign line on order 1 both stands in
+    /// `|X_1|` and sets the reference every other order's phase is referred to, which
+    /// turns the healthy entry's own lines at BPFO's orders (the bearing's varying
+    /// compliance) away from the record's: robust detection holds the healthy entry to
+    /// this too.
+    fn chi2_free_reference(
+        &self,
+        h: &ClassAt,
+        yq: &[f64],
+        vq: &[f64],
+        mask: &[bool],
+    ) -> (f64, usize) {
+        let n = self.len().min(vq.len());
+        let mut yi: Vec<f64> = h.y[..n].to_vec();
+        let vi: Vec<f64> = (0..n).map(|j| vq[j] + h.v[j] + h.model[j]).collect();
+        let mut skip = vec![false; n];
+        let mut fitted = 0;
+        let mut start = 0;
+        for j in 0..=n {
+            if j == n || (j > 0 && self.block[j] != self.block[j - 1]) {
+                if self.raw_block[self.block[start]] && self.order[start] == 1 {
+                    skip[start] = true;
+                    self.rotate_to_fit(start..j, yq, mask, &mut yi, &vi, f64::INFINITY);
+                    fitted += 1;
+                }
+                start = j;
+            }
+        }
+        let mut chi2 = 0.0;
+        let mut dof = 0usize;
+        for j in 0..n {
+            if !mask[j] || skip[j] {
+                continue;
+            }
+            let d = yq[j] - yi[j];
+            if d.is_finite() {
+                chi2 += d * d / vi[j].max(f64::MIN_POSITIVE);
+                dof += 1;
+            }
+        }
+        (chi2, dof.saturating_sub(fitted))
     }
 }
 
@@ -1059,11 +1123,18 @@ impl OrderModel {
                     e.1 += 1;
                 }
             }
-            match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
+            let without_worst = match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
                 Some((worst, comps)) if nu > comps => {
                     d2_healthy - worst > chi2_isf((nu - comps) as f64, config.false_alarm)
                 }
                 _ => true,
+            };
+            // And without order 1's amplitude, its phase reference free (a foreign line
+            // on order 1; measured: a healthy record with a tone 0.4 Hz off order 1
+            // called a 10 mm defect, development seed 9306 with every nuisance).
+            without_worst && {
+                let (chi2, dof) = self.chi2_free_reference(h, yq, vq, &mask);
+                dof == 0 || chi2 > chi2_isf(dof as f64, config.false_alarm)
             }
         });
         let defect = d2_healthy > threshold && robust && best.is_some();
