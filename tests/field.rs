@@ -529,7 +529,7 @@ fn a_foreign_tone_on_an_order_is_left_out_of_the_fit() {
             *x += 0.1 * rms * g.sample();
         }
         let clean = matcher.estimate_record_at(&rec, &op).unwrap();
-        assert!(!clean.no_match && clean.defect == !healthy, "{clean:?}");
+        assert!(!clean.no_match && clean.defect != healthy, "{clean:?}");
         let bpfo = clean.lines.as_ref().unwrap().bpfo_hz;
         // The tone: 5 % of the record's RMS, 0.1 Hz above order 3.
         let (f, fs) = (3.0 * bpfo + 0.1, rec.meta.sample_rate_hz);
