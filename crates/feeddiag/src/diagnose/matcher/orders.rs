@@ -442,6 +442,24 @@ impl OrderModel {
         self.names.len()
     }
 
+    /// The raw-spectrum components of each order `k ≥ 2`: the orders a foreign line in
+    /// the record's spectrum can fall on and be left out of a fit
+    /// ([`super::outliers`]; order 1 is every other order's phase reference).
+    pub(super) fn raw_orders(&self) -> Vec<(u32, Vec<usize>)> {
+        let mut out: Vec<(u32, Vec<usize>)> = Vec::new();
+        for j in 0..self.len() {
+            let k = self.order[j];
+            if k < 2 || !self.raw_block[self.block[j]] {
+                continue;
+            }
+            match out.iter_mut().find(|e| e.0 == k) {
+                Some(e) => e.1.push(j),
+                None => out.push((k, vec![j])),
+            }
+        }
+        out
+    }
+
     /// The scale of each component at motor speed `speed_rad_s`: `(2π k f)^−p` for the
     /// integrated raw orders (f = BPFO), 1 otherwise (exactly, so that a displacement
     /// library's components are the features themselves).
@@ -910,6 +928,61 @@ impl OrderModel {
             .map_or(start, |e| e + 1);
         start..end
     }
+
+    /// `χ²` of the record against hypothesis `h` with the raw-spectrum blocks' order-1
+    /// amplitude left out and their phase reference free (the common rotation `e^{ikδ}`
+    /// fitted without a prior), and the degrees of freedom that leaves (components
+    /// compared less one per such block). A foreign line on order 1 both stands in
+    /// `|X_1|` and sets the reference every other order's phase is referred to, which
+    /// turns the healthy entry's own lines at BPFO's orders (the bearing's varying
+    /// compliance) away from the record's: robust detection holds the healthy entry to
+    /// this too.
+    fn chi2_free_reference(
+        &self,
+        h: &ClassAt,
+        yq: &[f64],
+        vq: &[f64],
+        mask: &[bool],
+    ) -> (f64, usize) {
+        let n = self.len().min(vq.len());
+        let mut yi: Vec<f64> = h.y[..n].to_vec();
+        let vi: Vec<f64> = (0..n).map(|j| vq[j] + h.v[j] + h.model[j]).collect();
+        let mut skip = vec![false; n];
+        let mut fitted = 0;
+        let mut start = 0;
+        for j in 0..=n {
+            if j == n || (j > 0 && self.block[j] != self.block[j - 1]) {
+                if self.raw_block[self.block[start]] && self.order[start] == 1 {
+                    // Order 1 left out (its amplitude, or its pair when the block follows
+                    // the envelope's reference), the other orders' rotation free.
+                    let pairs: Vec<usize> = (start..j)
+                        .filter(|&i| self.pair[i] && self.order[i] > 1)
+                        .collect();
+                    for i in start..j {
+                        if self.order[i] == 1 {
+                            skip[i] = true;
+                        }
+                    }
+                    self.rotate_to_fit(&pairs, yq, mask, &mut yi, &vi, f64::INFINITY);
+                    fitted += 1;
+                }
+                start = j;
+            }
+        }
+        let mut chi2 = 0.0;
+        let mut dof = 0usize;
+        for j in 0..n {
+            if !mask[j] || skip[j] {
+                continue;
+            }
+            let d = yq[j] - yi[j];
+            if d.is_finite() {
+                chi2 += d * d / vi[j].max(f64::MIN_POSITIVE);
+                dof += 1;
+            }
+        }
+        (chi2, dof.saturating_sub(fitted))
+    }
 }
 
 /// The variance `s² = σ_1²/|X_1|²` (capped at 1 rad²) of a block's phase reference in
@@ -1285,7 +1358,7 @@ impl OrderModel {
                     e.1 += 1;
                 }
             }
-            match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
+            let without_worst = match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
                 Some((worst, comps)) if nu > comps => {
                     let rest = (d2_healthy - worst, nu - comps);
                     if rest.0 > chi2_isf(rest.1 as f64, config.false_alarm) {
@@ -1295,7 +1368,19 @@ impl OrderModel {
                     }
                 }
                 _ => None,
-            }
+            };
+            // And without order 1's amplitude, its phase reference free (a foreign line
+            // on order 1; measured: a healthy record with a tone 0.4 Hz off order 1
+            // called a 10 mm defect, development seed 9306 with every nuisance).
+            // `None`: rejected both ways (robust); else the fit that does not reject.
+            without_worst.or_else(|| {
+                let (chi2, dof) = self.chi2_free_reference(h, yq, vq, &mask);
+                if dof == 0 || chi2 > chi2_isf(dof as f64, config.false_alarm) {
+                    None
+                } else {
+                    Some((chi2, dof))
+                }
+            })
         });
         // The healthy entry's fit without the order that departs most, when only that
         // order rejects it: the record is healthy but for one line (a foreign one), and
