@@ -104,9 +104,7 @@
 //! the reference's prior and in the model error; and an accelerometer library's raw
 //! orders are referred to the envelope's reference (feature `ord_bpfo_k1_sesref_*`) and
 //! turned by the same fitted rotation, which tells a length from its mirror
-//! `13.25 mm − L` ([`crate::features::envelope_orders`]). A record the healthy entry
-//! fits but for its worst order (the robust detection test, 4.) is healthy with the
-//! quality of the rest, not `no_match`.
+//! `13.25 mm − L` ([`crate::features::envelope_orders`]).
 
 //! # Generic feature distance (other libraries)
 //! 1. **Operating point.** The entries of the record's speed, excitation and force: the

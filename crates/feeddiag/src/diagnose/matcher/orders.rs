@@ -1345,7 +1345,7 @@ impl OrderModel {
         // on an order (within half a bin, where it cannot be told from the order's own
         // line) one. The healthy entry must also be rejected without the order that
         // departs most from it.
-        let robust = healthy.map(|h| {
+        let robust = healthy.is_none_or(|h| {
             let mut per: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
             for j in 0..n {
                 if !mask[j] {
@@ -1360,35 +1360,18 @@ impl OrderModel {
             }
             let without_worst = match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
                 Some((worst, comps)) if nu > comps => {
-                    let rest = (d2_healthy - worst, nu - comps);
-                    if rest.0 > chi2_isf(rest.1 as f64, config.false_alarm) {
-                        None
-                    } else {
-                        Some(rest)
-                    }
+                    d2_healthy - worst > chi2_isf((nu - comps) as f64, config.false_alarm)
                 }
-                _ => None,
+                _ => true,
             };
             // And without order 1's amplitude, its phase reference free (a foreign line
             // on order 1; measured: a healthy record with a tone 0.4 Hz off order 1
             // called a 10 mm defect, development seed 9306 with every nuisance).
-            // `None`: rejected both ways (robust); else the fit that does not reject.
-            without_worst.or_else(|| {
+            without_worst && {
                 let (chi2, dof) = self.chi2_free_reference(h, yq, vq, &mask);
-                if dof == 0 || chi2 > chi2_isf(dof as f64, config.false_alarm) {
-                    None
-                } else {
-                    Some((chi2, dof))
-                }
-            })
+                dof == 0 || chi2 > chi2_isf(dof as f64, config.false_alarm)
+            }
         });
-        // The healthy entry's fit without the order that departs most, when only that
-        // order rejects it: the record is healthy but for one line (a foreign one), and
-        // its quality is the rest's (before, `no_match`: measured, development seed 9151,
-        // 8 of the 11 `no_match` were weak defects, 1–6 µm, rejected by χ² 66–77 against
-        // a threshold of 61, not without their worst raw order).
-        let robust_rest = robust.flatten().filter(|_| d2_healthy > threshold);
-        let robust = robust.is_none_or(|r| r.is_none());
         let defect = d2_healthy > threshold && robust && best.is_some();
         let d2_min = d2_least.min(d2_healthy);
         // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
@@ -1475,8 +1458,8 @@ impl OrderModel {
                 "none",
                 healthy_share,
                 1,
-                robust_rest.map_or(d2_healthy, |r| r.0),
-                robust_rest.map_or(nu, |r| r.1),
+                d2_healthy,
+                nu,
             ),
         };
         let p_fit = chi2_sf(dof_fit as f64, d2_fit);
