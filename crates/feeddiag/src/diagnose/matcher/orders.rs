@@ -958,10 +958,8 @@ impl OrderModel {
                     let pairs: Vec<usize> = (start..j)
                         .filter(|&i| self.pair[i] && self.order[i] > 1)
                         .collect();
-                    for i in start..j {
-                        if self.order[i] == 1 {
-                            skip[i] = true;
-                        }
+                    for (s, &k) in skip[start..j].iter_mut().zip(&self.order[start..j]) {
+                        *s |= k == 1;
                     }
                     self.rotate_to_fit(&pairs, yq, mask, &mut yi, &vi, f64::INFINITY);
                     fitted += 1;
