@@ -165,11 +165,17 @@ pub(super) fn report(m: &Measurement, op: &OperatingPoint, search: f64) -> LineR
     }
 }
 
+/// Whether any window's fundamental lies beyond the search range (the estimate is then
+/// `no_match`, [`attach`]).
+pub(super) fn beyond(reports: &[LineReport]) -> bool {
+    reports.iter().any(|r| r.search == SearchOutcome::Beyond)
+}
+
 /// Attach the windows' reports to an estimate: the first window's, with every window's
 /// warnings (once each); a fundamental beyond the search range in any window makes it
 /// `no_match` at quality 0.
 pub(super) fn attach(e: &mut super::Estimate, reports: Vec<LineReport>) {
-    let beyond = reports.iter().any(|r| r.search == SearchOutcome::Beyond);
+    let beyond = beyond(&reports);
     let mut it = reports.into_iter();
     let Some(mut first) = it.next() else {
         return;

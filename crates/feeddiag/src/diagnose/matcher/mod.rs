@@ -276,6 +276,14 @@ impl Components {
     }
 }
 
+impl MatcherConfig {
+    /// Whether a record's level over the healthy entry's, `ratio`, is within
+    /// [`MatcherConfig::level_tolerance`] either way (`NaN`: not).
+    pub fn level_within(&self, ratio: f64) -> bool {
+        ratio.is_finite() && ratio <= self.level_tolerance && ratio >= 1.0 / self.level_tolerance
+    }
+}
+
 impl Default for MatcherConfig {
     fn default() -> Self {
         MatcherConfig {
@@ -777,10 +785,7 @@ impl Matcher {
             };
             let mut e = om.estimate(&self.grid, &self.config, &query, &op_m)?;
             // (A fundamental beyond the search makes it `no_match` whatever the fit.)
-            let beyond = reports
-                .iter()
-                .any(|r| r.search == crate::features::orders::SearchOutcome::Beyond);
-            let left_out = if self.config.measure.foreign_lines && !beyond {
+            let left_out = if self.config.measure.foreign_lines && !lines::beyond(&reports) {
                 match outliers::refit(om, &self.grid, &self.config, &query, &op_m, &e)? {
                     Some((refit, k)) => {
                         e = refit;

@@ -1343,34 +1343,37 @@ impl OrderModel {
         // on an order (within half a bin, where it cannot be told from the order's own
         // line) one. The healthy entry must also be rejected without the order that
         // departs most from it.
-        let robust = healthy.is_none_or(|h| {
-            let mut per: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
-            for j in 0..n {
-                if !mask[j] {
-                    continue;
+        // (Asked only of a rejected healthy entry: `defect` below.)
+        let robust = || {
+            healthy.is_none_or(|h| {
+                let mut per: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
+                for j in 0..n {
+                    if !mask[j] {
+                        continue;
+                    }
+                    let d = yq[j] - h.y[j];
+                    if d.is_finite() {
+                        let e = per.entry(self.order[j]).or_insert((0.0, 0));
+                        e.0 += d * d / (vq[j] + h.v[j] + h.model[j]).max(f64::MIN_POSITIVE);
+                        e.1 += 1;
+                    }
                 }
-                let d = yq[j] - h.y[j];
-                if d.is_finite() {
-                    let e = per.entry(self.order[j]).or_insert((0.0, 0));
-                    e.0 += d * d / (vq[j] + h.v[j] + h.model[j]).max(f64::MIN_POSITIVE);
-                    e.1 += 1;
+                let without_worst = match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
+                    Some((worst, comps)) if nu > comps => {
+                        d2_healthy - worst > chi2_isf((nu - comps) as f64, config.false_alarm)
+                    }
+                    _ => true,
+                };
+                // And without order 1's amplitude, its phase reference free (a foreign line
+                // on order 1; measured: a healthy record with a tone 0.4 Hz off order 1
+                // called a 10 mm defect, development seed 9306 with every nuisance).
+                without_worst && {
+                    let (chi2, dof) = self.chi2_free_reference(h, yq, vq, &mask);
+                    dof == 0 || chi2 > chi2_isf(dof as f64, config.false_alarm)
                 }
-            }
-            let without_worst = match per.values().copied().max_by(|a, b| a.0.total_cmp(&b.0)) {
-                Some((worst, comps)) if nu > comps => {
-                    d2_healthy - worst > chi2_isf((nu - comps) as f64, config.false_alarm)
-                }
-                _ => true,
-            };
-            // And without order 1's amplitude, its phase reference free (a foreign line
-            // on order 1; measured: a healthy record with a tone 0.4 Hz off order 1
-            // called a 10 mm defect, development seed 9306 with every nuisance).
-            without_worst && {
-                let (chi2, dof) = self.chi2_free_reference(h, yq, vq, &mask);
-                dof == 0 || chi2 > chi2_isf(dof as f64, config.false_alarm)
-            }
-        });
-        let defect = d2_healthy > threshold && robust && best.is_some();
+            })
+        };
+        let defect = d2_healthy > threshold && best.is_some() && robust();
         let d2_min = d2_least.min(d2_healthy);
         // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
         let weight = |d: f64| (-(d - d2_min) / 2.0).exp();
@@ -1461,10 +1464,7 @@ impl OrderModel {
             ),
         };
         let p_fit = chi2_sf(dof_fit as f64, d2_fit);
-        let level_ok = !level_checked
-            || (level_ratio.is_finite()
-                && level_ratio <= config.level_tolerance
-                && level_ratio >= 1.0 / config.level_tolerance);
+        let level_ok = !level_checked || config.level_within(level_ratio);
         // Evidence: the nodes nearest in D².
         let mut node_d2: Vec<(usize, usize, f64)> = yc
             .iter()

@@ -52,7 +52,7 @@ pub(super) fn refit(
     let level_ok = first
         .statistic
         .as_ref()
-        .is_some_and(|s| !s.level_ratio.is_finite() || level_within(s.level_ratio, config));
+        .is_some_and(|s| !s.level_ratio.is_finite() || config.level_within(s.level_ratio));
     if !first.no_match || !level_ok {
         return Ok(None);
     }
@@ -125,8 +125,4 @@ fn subsets(n: usize, size: usize, prefix: &mut Vec<usize>, out: &mut Vec<Vec<usi
         subsets(n, size, prefix, out);
         prefix.pop();
     }
-}
-
-fn level_within(ratio: f64, config: &MatcherConfig) -> bool {
-    ratio <= config.level_tolerance && ratio >= 1.0 / config.level_tolerance
 }
