@@ -102,6 +102,41 @@ fn level_check_takes_deep_defects_and_refuses_another_unit() {
     }
 }
 
+/// A shallow ramped triangle (10 µm × 9 mm at 12.5 rad/s) hardly rings the ≈ 2 kHz mode
+/// the length block demodulates; the detection band (the squared envelope of 300–1000
+/// Hz, the first mode) reads it far above the healthy entry's threshold, and a healthy
+/// record at the same operating point stays under it (fourth pass; seeds 9311–9314).
+#[test]
+fn detection_band_takes_a_shallow_ramped_triangle() {
+    let (lib, grid) = load();
+    let mut m = Matcher::new(&lib).unwrap();
+    let (speed, exc) = (12.5, 131.0);
+    let tri = DefectNode {
+        shape: DefectShape::Triangle,
+        depth_mm: 0.01,
+        length_mm: 9.0,
+        width_mm: 3.0,
+    };
+    let none = DefectNode {
+        shape: DefectShape::None,
+        depth_mm: 0.0,
+        length_mm: 0.0,
+        width_mm: 0.0,
+    };
+    for seed in [9311, 9312] {
+        let e = estimate(&mut m, &record(&grid, tri, speed, exc, 10_000.0, seed), speed, exc);
+        let s = e.statistic.unwrap();
+        assert!(s.band_t > 3.0 * s.band_threshold, "seed {seed}: {s:?}");
+        assert!(e.defect, "seed {seed}: {e:?}");
+    }
+    for seed in [9313, 9314] {
+        let e = estimate(&mut m, &record(&grid, none, speed, exc, 10_000.0, seed), speed, exc);
+        let s = e.statistic.unwrap();
+        assert!(s.band_t < s.band_threshold, "seed {seed}: {s:?}");
+        assert!(!e.defect, "seed {seed}: {e:?}");
+    }
+}
+
 /// The same case recorded at 25.6 and 48 kHz, resampled to the library's 10 kHz: the
 /// estimates agree with the library-rate one within its interval.
 #[test]

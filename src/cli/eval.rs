@@ -334,6 +334,12 @@ fn print_summary(r: &EvalReport) -> Result<()> {
         r.length_error_mm.n,
         r.length_coverage
     )?;
+    if r.length_undetermined > 0 {
+        outln!(
+            "                    and {} detected by the first mode's band alone, length not determined (not in the length error)",
+            r.length_undetermined
+        )?;
+    }
     outln!(
         "depth error, mm     median {:.4}, p90 {:.4} (n {}, below saturation); coverage {:.3}; reported saturated {:.3}",
         r.depth_error_mm.median,

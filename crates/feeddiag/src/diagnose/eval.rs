@@ -38,6 +38,9 @@
 //!   (depth: only those shallower than the saturation depth, where the depth is
 //!   identifiable);
 //! - coverage: the share of detected defects whose truth lies in the reported interval;
+//! - the length's error and coverage leave out the defects detected by the
+//!   accelerometer library's detection band alone (`length_undetermined`: the estimate
+//!   warns that their length and shape are not determined), counted apart;
 //! - `shape_accuracy` over the detected defects, and its confusion matrix.
 
 use rayon::prelude::*;
@@ -202,6 +205,15 @@ pub struct CaseResult {
     pub estimated_speed_rad_s: f64,
     /// Tacholess: the speed could not be estimated (no diagnosis was made).
     pub speed_refused: bool,
+    /// Detected by the accelerometer's detection band alone: length and shape not
+    /// determined ([`crate::diagnose::matcher::OrderStatistic::band_only`]). Not written
+    /// when false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub length_undetermined: bool,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// Offset of the nuisances' seed stream from the master seed (the golden ratio's bits).
@@ -256,10 +268,15 @@ pub struct EvalReport {
     pub false_alarm_rate: f64,
     /// 95 % Wilson upper bound of the false-alarm rate.
     pub false_alarm_upper95: f64,
-    /// |length estimate − truth| over the detected defects, mm.
+    /// |length estimate − truth| over the detected defects whose length is determined
+    /// (all but `length_undetermined`), mm.
     pub length_error_mm: ErrorStats,
-    /// Share of the detected defects whose length lies in the reported interval.
+    /// Share of those whose length lies in the reported interval.
     pub length_coverage: f64,
+    /// Defects detected whose length is not determined (detected by the
+    /// accelerometer's detection band alone). Not written when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub length_undetermined: usize,
     /// |depth estimate − truth| over the detected defects shallower than the saturation
     /// depth, mm.
     pub depth_error_mm: ErrorStats,
@@ -629,6 +646,7 @@ impl Evaluation {
                         warnings: vec![format!("speed not estimated: {e}")],
                         estimated_speed_rad_s,
                         speed_refused: true,
+                        length_undetermined: false,
                     })
                 }
             }
@@ -690,6 +708,7 @@ impl Evaluation {
                 .unwrap_or_default(),
             estimated_speed_rad_s,
             speed_refused: false,
+            length_undetermined: est.statistic.is_some_and(|s| s.band_only),
         })
     }
 
@@ -731,6 +750,11 @@ impl Evaluation {
             .filter(|c| c.case.drop_mm >= spec.min_drop_mm)
             .collect();
         let detected: Vec<&CaseResult> = defects.iter().copied().filter(|c| c.defect).collect();
+        let sized: Vec<&CaseResult> = detected
+            .iter()
+            .copied()
+            .filter(|c| !c.length_undetermined)
+            .collect();
         let share = |v: &[&CaseResult], f: &dyn Fn(&CaseResult) -> bool| {
             if v.is_empty() {
                 f64::NAN
@@ -768,12 +792,13 @@ impl Evaluation {
             false_alarm_upper95: super::stream::wilson(false_alarms as u64, healthy.len() as u64)
                 [1],
             length_error_mm: ErrorStats::of(
-                detected
+                sized
                     .iter()
                     .map(|c| (c.length_mm[0] - c.case.length_mm).abs())
                     .collect(),
             ),
-            length_coverage: share(&detected, &|c| inside(c.case.length_mm, c.length_mm)),
+            length_coverage: share(&sized, &|c| inside(c.case.length_mm, c.length_mm)),
+            length_undetermined: detected.len() - sized.len(),
             depth_error_mm: ErrorStats::of(
                 unsat
                     .iter()

@@ -102,6 +102,25 @@
 //! defects + 50 healthy, between nodes): length error p90 3.79 → 0.83 mm, rectangles
 //! 3.27 → 0.08 mm (with the alignment of the envelope's references in both).
 //!
+//! # Detection band (issue 11, fourth pass)
+//! `[features] ses_detect_band_hz` (the shipped accelerometer library: 300–1000 Hz,
+//! the first mode, ≈ 450 Hz) measures the same orders' magnitudes in a second squared
+//! envelope (`sesd_bpfo_k{k}_amp`, `sesd_bpfo_noise`), used for detection only
+//! (`diagnose::matcher`'s `orders/band.rs`). Measured first (`cargo run --release
+//! --example detection_information`, seed 9171's four defects ≥ 5 µm that the
+//! library missed, all triangles 6–14 µm deep, 7.6–9.8 mm long, three at 12–13 rad/s):
+//! the ideal observer's deflection against the healthy record at 20 dB is `d²` =
+//! 7 300–33 000, 93–98 % of it in 300–1000 Hz, in lines at whole orders 35–46 of BPFO
+//! (the first mode rung once per ball pass), 90–500 in 0–300 Hz and 90–150 in 1–3
+//! kHz. The matcher's test saw a non-centrality λ of 17–51 (all blocks; 5–8 from the
+//! 1–3 kHz envelope, 14–45 from the 8 raw orders), against the 30 above the degrees
+//! of freedom that its threshold asks: so the record holds the defect plainly, and the
+//! length block's band (the second mode, which a gentle ramp hardly rings) lost it.
+//! In the 300–1000 Hz squared envelope the same records read `T = Σ|E_k|²/σ²` (8
+//! orders) 250–3 700, healthy records at the same operating points 4–50 (noise alone:
+//! χ²₁₆). The band is not used for the length: a single band wide enough for both
+//! modes sized worse (the "Choice" table's 350–3000 Hz row).
+//!
 //! # What it cannot tell
 //! - **Weak defects**: a defect shallower than the saturation depth (≈ 2.4 µm), or a
 //!   triangle or half-sine whose ramps ease the ball in and out, rings the structure

@@ -94,6 +94,12 @@ pub struct FeatureConfig {
     /// The fixed demodulation band of the squared-envelope orders, Hz. Default `None`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ses_band: Option<Band>,
+    /// A second demodulation band, for detection: the magnitudes of the squared
+    /// envelope's first [`FeatureConfig::ses_orders`] orders of BPFO in it
+    /// (`sesd_bpfo_k{k}_amp`, `sesd_bpfo_noise`; [`super::envelope_orders`], "Detection
+    /// band"). Default `None` (not written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ses_detect_band: Option<Band>,
     /// Measure the amplitude of the known excitation's line (`exc_line_amp`, the
     /// matcher's level reference: the defect hardly changes it). Default false (not
     /// written).
@@ -151,6 +157,7 @@ impl Default for FeatureConfig {
             orders: 0,
             ses_orders: 0,
             ses_band: None,
+            ses_detect_band: None,
             excitation_line: false,
             order_measure: OrderMeasureConfig::default(),
         }
@@ -192,6 +199,22 @@ impl FeatureConfig {
                         return bad("ses_band high_hz", b.high_hz, "0 <= low < high <= fs/2");
                     }
                 }
+            }
+        }
+        if let Some(b) = self.ses_detect_band {
+            if self.ses_orders == 0 {
+                return bad(
+                    "ses_detect_band",
+                    b.low_hz,
+                    "ses_orders > 0 (the detection band measures the same orders)",
+                );
+            }
+            if !(b.low_hz >= 0.0 && b.high_hz > b.low_hz && b.high_hz <= 0.5 * sample_rate_hz) {
+                return bad(
+                    "ses_detect_band high_hz",
+                    b.high_hz,
+                    "0 <= low < high <= fs/2",
+                );
             }
         }
         if !(0.0..=0.1).contains(&self.order_measure.search) {
@@ -271,6 +294,12 @@ pub struct Analysis {
     /// configured).
     #[serde(skip)]
     pub ses_noise: f64,
+    /// Squared-envelope lines in the detection band (empty unless configured).
+    #[serde(skip)]
+    pub ses_detect_orders: Vec<OrderLine>,
+    /// Noise standard deviation of one component of those lines.
+    #[serde(skip)]
+    pub ses_detect_noise: f64,
     /// Amplitude of the known excitation's line (`NaN` unless configured and known).
     #[serde(skip)]
     pub excitation_line: f64,
@@ -296,6 +325,8 @@ pub struct FeatureExtractor {
     orders: Option<OrderPlan>,
     order_scratch: Vec<f64>,
     ses: Option<EnvelopeOrderPlan>,
+    /// Plan of the squared-envelope orders in the detection band, if configured.
+    ses_detect: Option<EnvelopeOrderPlan>,
     /// The plan of the excitation line when there is no order plan to share.
     line_plan: Option<OrderPlan>,
     line_scratch: Vec<OrderLine>,
@@ -376,6 +407,8 @@ impl FeatureExtractor {
             order_noise: f64::NAN,
             ses_orders: Vec::with_capacity(config.ses_orders as usize),
             ses_noise: f64::NAN,
+            ses_detect_orders: Vec::with_capacity(config.ses_orders as usize),
+            ses_detect_noise: f64::NAN,
             excitation_line: f64::NAN,
             order_measurement: None,
         };
@@ -391,6 +424,13 @@ impl FeatureExtractor {
             (true, Some(b)) => Some(EnvelopeOrderPlan::new(len, sample_rate_hz, b)?),
             _ => None,
         };
+        let ses_detect = match (
+            config.bearing.is_some() && config.ses_orders > 0,
+            config.ses_detect_band,
+        ) {
+            (true, Some(b)) => Some(EnvelopeOrderPlan::new(len, sample_rate_hz, b)?),
+            _ => None,
+        };
         let line_plan = if config.excitation_line && config.orders == 0 {
             Some(OrderPlan::new(len, sample_rate_hz)?)
         } else {
@@ -398,6 +438,7 @@ impl FeatureExtractor {
         };
         Ok(FeatureExtractor {
             ses,
+            ses_detect,
             line_plan,
             line_scratch: Vec::with_capacity(1),
             orders,
@@ -580,6 +621,16 @@ impl FeatureExtractor {
                 a.ses_noise = f64::NAN;
             }
         }
+        match (&mut self.ses_detect, faults) {
+            (Some(p), Some(f)) => {
+                a.ses_detect_noise =
+                    p.lines(x, f.bpfo_hz, self.config.ses_orders, &mut a.ses_detect_orders)?;
+            }
+            _ => {
+                a.ses_detect_orders.clear();
+                a.ses_detect_noise = f64::NAN;
+            }
+        }
         // The excitation's own line: the level reference of the matcher.
         a.excitation_line = match (self.config.excitation_line, excitation_hz) {
             (true, Some(e)) => match self.orders.as_ref().or(self.line_plan.as_ref()) {
@@ -728,6 +779,12 @@ impl FeatureExtractor {
             if self.config.excitation_line {
                 push(a.excitation_line);
             }
+            if self.config.ses_detect_band.is_some() && self.config.ses_orders > 0 {
+                push(a.ses_detect_noise);
+                for k in 0..self.config.ses_orders as usize {
+                    push(a.ses_detect_orders.get(k).map_or(f64::NAN, |l| l.amplitude));
+                }
+            }
         }
     }
 
@@ -830,6 +887,12 @@ fn build_schema(config: &FeatureConfig, units: &Units) -> FeatureSchema {
         }
         if config.excitation_line {
             add("exc_line_amp".into(), &unit);
+        }
+        if config.ses_detect_band.is_some() && config.ses_orders > 0 {
+            add("sesd_bpfo_noise".into(), &sq);
+            for k in 1..=config.ses_orders {
+                add(format!("sesd_bpfo_k{k}_amp"), &sq);
+            }
         }
     }
     FeatureSchema { names, units: us }

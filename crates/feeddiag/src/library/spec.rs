@@ -342,6 +342,11 @@ pub struct FeatureSpec {
     /// Demodulation band `[low, high]` of the squared-envelope orders, Hz.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ses_band_hz: Option<[f64; 2]>,
+    /// A second demodulation band `[low, high]`, Hz, for detection (the magnitudes of
+    /// the same orders, `sesd_bpfo_*`; [`crate::features::envelope_orders`]). Default
+    /// none (not written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ses_detect_band_hz: Option<[f64; 2]>,
     /// Measure the excitation's line (`exc_line_amp`: the matcher's level reference).
     /// Default false (not written).
     #[serde(skip_serializing_if = "is_false")]
@@ -363,6 +368,7 @@ impl Default for FeatureSpec {
             orders: c.orders,
             ses_orders: 0,
             ses_band_hz: None,
+            ses_detect_band_hz: None,
             excitation_line: false,
             keep: vec!["*".into()],
         }
@@ -687,6 +693,21 @@ impl Grid {
                 _ => {}
             }
         }
+        if let Some([lo, hi]) = f.ses_detect_band_hz {
+            let nyquist = 0.5 * spec.simulation.sample_rate_hz;
+            if f.ses_orders == 0 {
+                return Err(LibraryError::grid(
+                    "features.ses_detect_band_hz",
+                    "needs ses_orders > 0 (the detection band measures the same orders)",
+                ));
+            }
+            if !(lo >= 0.0 && hi > lo && hi <= nyquist) {
+                return Err(LibraryError::grid(
+                    "features.ses_detect_band_hz",
+                    format!("[{lo}, {hi}]: expected 0 <= low < high <= {nyquist} Hz (half the sample rate)"),
+                ));
+            }
+        }
         if f.keep.is_empty() {
             return Err(LibraryError::grid(
                 "features.keep",
@@ -915,6 +936,9 @@ impl Grid {
             ses_orders: f.ses_orders,
             ses_band: f
                 .ses_band_hz
+                .map(|[lo, hi]| crate::signal::Band::new(lo, hi)),
+            ses_detect_band: f
+                .ses_detect_band_hz
                 .map(|[lo, hi]| crate::signal::Band::new(lo, hi)),
             excitation_line: f.excitation_line,
             order_measure: Default::default(),

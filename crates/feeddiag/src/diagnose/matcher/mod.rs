@@ -458,6 +458,22 @@ pub struct OrderStatistic {
     pub threshold: f64,
     /// The record's RMS over the healthy entry's at its operating point.
     pub level_ratio: f64,
+    /// The detection band's statistic `T` (`NaN` without the band; accelerometer
+    /// library, [`crate::features::envelope_orders`], "Detection band").
+    #[serde(skip_serializing_if = "f64_is_nan")]
+    pub band_t: f64,
+    /// The detection band's threshold on `band_t` (`NaN` without the band).
+    #[serde(skip_serializing_if = "f64_is_nan")]
+    pub band_threshold: f64,
+    /// The defect was detected by the detection band alone: the order lines the length
+    /// is fitted on do not reject the healthy entry, so the length and shape are not
+    /// determined (a warning says so).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub band_only: bool,
+}
+
+fn f64_is_nan(x: &f64) -> bool {
+    x.is_nan()
 }
 
 impl WindowEstimate for Estimate {
@@ -782,6 +798,7 @@ impl Matcher {
                 y: &y,
                 noise_var: &vq,
                 rms,
+                detect: Some(&sums.detect),
             };
             let mut e = om.estimate(&self.grid, &self.config, &query, &op_m)?;
             // (A fundamental beyond the search makes it `no_match` whatever the fit.)
@@ -798,6 +815,13 @@ impl Matcher {
             };
             lines::attach(&mut e, reports);
             lines::left_out(&mut e, &left_out, om.bpfo(op_m.speed_rad_s));
+            if e.statistic.is_some_and(|s| s.band_only) {
+                if let Some(r) = e.lines.as_mut() {
+                    r.warnings.push(
+                        "detected in the squared envelope of the first mode's band alone (a gently ramped or shallow defect): the order lines the length is fitted on do not tell it from healthy, so its length and shape are not determined".into(),
+                    );
+                }
+            }
             return Ok(e);
         }
         let windows: Vec<FeatureVector> = windows.iter().map(|(w, _)| (*w).clone()).collect();
@@ -837,6 +861,7 @@ impl Matcher {
             y: &y,
             noise_var: &vq,
             rms,
+            detect: None,
         };
         om.detail(&self.grid, &self.config, &query, op).map(Some)
     }
@@ -855,6 +880,7 @@ impl Matcher {
             y: &y,
             noise_var: &vq,
             rms,
+            detect: None,
         };
         om.detail(&self.grid, &self.config, &query, &r.op).ok()
     }
@@ -1091,6 +1117,7 @@ impl WindowEstimator for Matcher {
             y: &y,
             noise_var: &vq,
             rms,
+            detect: None,
         };
         let mut e = om.estimate(&self.grid, &self.config, &query, &r.op).ok()?;
         // The lines of the last window.

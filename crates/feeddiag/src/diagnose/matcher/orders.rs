@@ -14,6 +14,7 @@ use crate::machine::geometry::BearingGeometry;
 use crate::numeric::gamma::{chi2_isf, chi2_sf};
 
 pub(super) mod align;
+pub(super) mod band;
 pub(super) mod profile;
 
 /// A record's order-line components as matched: the components, the noise variance of
@@ -24,6 +25,9 @@ pub(super) struct Query<'a> {
     pub(super) y: &'a [f64],
     pub(super) noise_var: &'a [f64],
     pub(super) rms: f64,
+    /// The detection band's lines ([`band`]), where the library and the windows have
+    /// them and the windows are independent.
+    pub(super) detect: Option<&'a band::DetectSums>,
 }
 
 /// Sums of windows' order components, their noise variances and mean squares: the mean
@@ -38,6 +42,8 @@ pub(super) struct RunningSums {
     rms2: f64,
     pub(super) windows: usize,
     pub(super) op: OperatingPoint,
+    /// The detection band's lines of the windows ([`band`]).
+    pub(super) detect: band::DetectSums,
 }
 
 impl RunningSums {
@@ -49,6 +55,7 @@ impl RunningSums {
             rms2: 0.0,
             windows: 0,
             op,
+            detect: band::DetectSums::default(),
         }
     }
 
@@ -83,6 +90,15 @@ impl RunningSums {
         }
         self.rms2 += features.get(om.level_name).unwrap_or(f64::NAN).powi(2);
         self.windows += 1;
+        if let Some(d) = &om.detect {
+            let amps: Vec<f64> = d
+                .names
+                .iter()
+                .map(|n| features.get(n).unwrap_or(f64::NAN))
+                .collect();
+            let sigma = features.get("sesd_bpfo_noise").unwrap_or(f64::NAN);
+            self.detect.add(&amps, sigma);
+        }
     }
 
     /// The mean components (`NaN` where no window had one), the mean noise variance of
@@ -138,6 +154,9 @@ pub(super) struct OrderModel {
     /// Per axis, entry and component: the leave-one-node-out squared residual
     /// ([`Matcher::order_residuals`]).
     r2: [Vec<Vec<f64>>; 4],
+    /// The detection band ([`band`]), where the library has it and the envelope is
+    /// compared.
+    detect: Option<band::DetectBand>,
     /// (shape, depth node, length node) → class, for the search.
     grid: BTreeMap<(DefectShape, usize, usize), usize>,
     /// The defect shapes of the grid, in order.
@@ -324,6 +343,13 @@ impl OrderModel {
             group: Vec::new(),
             jitter_r2: Vec::new(),
             alignment: align::Alignment::default(),
+            detect: if config.components.envelope() {
+                band::DetectBand::new(&schema.names, library.entries().len(), |i, c| {
+                    library.entries()[i].features.values()[c]
+                })
+            } else {
+                None
+            },
         };
         om.follower = follower;
         om.pair = (0..om.names.len())
@@ -1373,7 +1399,31 @@ impl OrderModel {
                 }
             })
         };
-        let defect = d2_healthy > threshold && best.is_some() && robust();
+        // The detection band ([`band`]): the squared envelope in the first mode's band
+        // against the healthy entries bracketing the operating point.
+        let band = match (&self.detect, query.detect, grid.healthy_class()) {
+            (Some(d), Some(sums), Some(hc)) => {
+                let mut entries = Vec::new();
+                for &(s, ws) in &bs {
+                    for &(e, we) in &be {
+                        for &(f, wf) in &bf {
+                            if ws * we * wf > 0.0 {
+                                entries.extend(grid.at.get(&(hc, s, e, f)).copied());
+                            }
+                        }
+                    }
+                }
+                let bpfo = self.bpfo(op.speed_rad_s);
+                let bin = self.bin_hz;
+                let exc = op.excitation_hz;
+                let masked =
+                    |k: u32| exc.is_finite() && (f64::from(k) * bpfo - exc).abs() <= 2.0 * bin;
+                d.test(sums, &entries, masked, config.false_alarm)
+            }
+            _ => None,
+        };
+        let by_lines = d2_healthy > threshold && best.is_some() && robust();
+        let defect = by_lines || (best.is_some() && band.is_some_and(|b| b.detected));
         let d2_min = d2_least.min(d2_healthy);
         // Shape and healthy weights: exp(−ΔD²/2) of each hypothesis' best point.
         let weight = |d: f64| (-(d - d2_min) / 2.0).exp();
@@ -1505,6 +1555,9 @@ impl OrderModel {
                 dof: nu,
                 threshold,
                 level_ratio,
+                band_t: band.map_or(f64::NAN, |b| b.t),
+                band_threshold: band.map_or(f64::NAN, |b| b.threshold),
+                band_only: defect && !by_lines,
             }),
         })
     }

@@ -79,6 +79,7 @@ pub(super) fn refit(
                 y: &y,
                 noise_var: query.noise_var,
                 rms: query.rms,
+                detect: query.detect,
             };
             let e = om.estimate(grid, config, &q, op);
             for &j in &comps {
