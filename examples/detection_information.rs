@@ -44,8 +44,7 @@ fn phi(x: f64) -> f64 {
     let z = x / std::f64::consts::SQRT_2;
     let t = 1.0 / (1.0 + 0.327_591_1 * z.abs());
     let y = 1.0
-        - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736)
-            * t
+        - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t
             + 0.254_829_592)
             * t
             * (-z * z).exp();
@@ -73,7 +72,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let indices: Vec<usize> = if args.len() > 2 {
         args[2..]
             .iter()
-            .map(|s| s.parse().map_err(|_| format!("INDEX {s:?}: expected a whole number")))
+            .map(|s| {
+                s.parse()
+                    .map_err(|_| format!("INDEX {s:?}: expected a whole number"))
+            })
             .collect::<Result<_, _>>()?
     } else {
         vec![561, 578, 800, 988]
@@ -169,7 +171,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let top: Vec<String> = bins
                 .iter()
                 .take(24)
-                .map(|(f, d)| format!("{f:.0} Hz ({:.2} BPFO) {d:.0}", f / case_bpfo(&grid, case.speed_rad_s)))
+                .map(|(f, d)| {
+                    format!(
+                        "{f:.0} Hz ({:.2} BPFO) {d:.0}",
+                        f / case_bpfo(&grid, case.speed_rad_s)
+                    )
+                })
                 .collect();
             println!("  largest bins: {}", top.join(", "));
         }

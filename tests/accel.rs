@@ -124,13 +124,23 @@ fn detection_band_takes_a_shallow_ramped_triangle() {
         width_mm: 0.0,
     };
     for seed in [9311, 9312] {
-        let e = estimate(&mut m, &record(&grid, tri, speed, exc, 10_000.0, seed), speed, exc);
+        let e = estimate(
+            &mut m,
+            &record(&grid, tri, speed, exc, 10_000.0, seed),
+            speed,
+            exc,
+        );
         let s = e.statistic.unwrap();
         assert!(s.band_t > 3.0 * s.band_threshold, "seed {seed}: {s:?}");
         assert!(e.defect, "seed {seed}: {e:?}");
     }
     for seed in [9313, 9314] {
-        let e = estimate(&mut m, &record(&grid, none, speed, exc, 10_000.0, seed), speed, exc);
+        let e = estimate(
+            &mut m,
+            &record(&grid, none, speed, exc, 10_000.0, seed),
+            speed,
+            exc,
+        );
         let s = e.statistic.unwrap();
         assert!(s.band_t < s.band_threshold, "seed {seed}: {s:?}");
         assert!(!e.defect, "seed {seed}: {e:?}");

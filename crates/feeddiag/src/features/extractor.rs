@@ -623,8 +623,12 @@ impl FeatureExtractor {
         }
         match (&mut self.ses_detect, faults) {
             (Some(p), Some(f)) => {
-                a.ses_detect_noise =
-                    p.lines(x, f.bpfo_hz, self.config.ses_orders, &mut a.ses_detect_orders)?;
+                a.ses_detect_noise = p.lines(
+                    x,
+                    f.bpfo_hz,
+                    self.config.ses_orders,
+                    &mut a.ses_detect_orders,
+                )?;
             }
             _ => {
                 a.ses_detect_orders.clear();

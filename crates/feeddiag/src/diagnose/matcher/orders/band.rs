@@ -97,7 +97,9 @@ impl DetectBand {
             })
             .collect();
         Some(DetectBand {
-            names: (1..=cols.len()).map(|k| format!("sesd_bpfo_k{k}_amp")).collect(),
+            names: (1..=cols.len())
+                .map(|k| format!("sesd_bpfo_k{k}_amp"))
+                .collect(),
             h2,
         })
     }
@@ -147,8 +149,7 @@ impl DetectBand {
             .copied()
             .max_by(|a, b| (a.0 - a.1).total_cmp(&(b.0 - b.1)))
             .unwrap_or((0.0, 0.0));
-        let robust = t - worst.0
-            > ncx2_isf(dof(per.len() - 1), lambda - worst.1, false_alarm);
+        let robust = t - worst.0 > ncx2_isf(dof(per.len() - 1), lambda - worst.1, false_alarm);
         Some(BandTest {
             t,
             threshold,
@@ -205,9 +206,15 @@ mod tests {
                 .collect();
             let mut s = DetectSums::default();
             s.add(&amps, 1.0);
-            hits += usize::from(band.test(&s, &[0], |_| false, 1e-2).is_some_and(|t| t.detected));
+            hits += usize::from(
+                band.test(&s, &[0], |_| false, 1e-2)
+                    .is_some_and(|t| t.detected),
+            );
         }
-        assert!(hits < 60, "{hits} of 2000 at a false-alarm probability of 1 %");
+        assert!(
+            hits < 60,
+            "{hits} of 2000 at a false-alarm probability of 1 %"
+        );
         let mut s = DetectSums::default();
         s.add(&[9.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0], 1.0);
         assert!(band.test(&s, &[0], |_| false, 1e-3).map(|t| t.detected) == Some(true));
