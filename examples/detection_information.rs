@@ -206,7 +206,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             bands[3],
             d2_orders
         );
-        if let Some(band) = std::env::var("SES_BAND").ok() {
+        if let Ok(band) = std::env::var("SES_BAND") {
             // Probe: the squared envelope's orders in another band, T = Σ|E_k|²/σ² over
             // orders 1..=8 (χ²_16 for noise alone), defect and healthy, noisy.
             let b: Vec<f64> = band.split(',').filter_map(|v| v.parse().ok()).collect();

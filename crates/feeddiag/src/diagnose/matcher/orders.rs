@@ -922,56 +922,6 @@ impl OrderModel {
         Some(at)
     }
 
-    /// The relative model error of the squared envelope's lines for an excitation on
-    /// an order of BPFO: within 0.5 Hz of a whole multiple of BPFO the excitation
-    /// modulates the bursts coherently from pass to pass and every envelope order
-    /// moves, 10–14 % of its magnitude (measured: `docs/accel-interp/grid_fine.toml`,
-    /// F0 = 50 against 0 N, excitation/BPFO 7.0–11.0); `ON_ORDER_ERROR` (15 %) there,
-    /// tapering to 0 at 1 Hz (one beat per 1 s window, where the modulation no longer
-    /// adds coherently). 0 for a library without the envelope block or an unknown
-    /// excitation.
-    fn on_order_error(&self, op: &OperatingPoint) -> f64 {
-        /// Relative error of an envelope line with the excitation on an order.
-        const ON_ORDER_ERROR: f64 = 0.15;
-        let bpfo = self.bpfo(op.speed_rad_s);
-        if !(op.excitation_hz.is_finite() && bpfo > 0.0) || self.raw_block.iter().all(|&r| r) {
-            return 0.0;
-        }
-        let k = (op.excitation_hz / bpfo).round();
-        let off = (op.excitation_hz - k * bpfo).abs();
-        if k < 1.0 {
-            return 0.0;
-        }
-        ON_ORDER_ERROR * (2.0 - 2.0 * off).clamp(0.0, 1.0)
-    }
-
-    /// `at` with the envelope block's model error raised by `(rel·|Y_k|)²` per
-    /// component ([`OrderModel::on_order_error`]).
-    fn widen_on_order(&self, mut at: ClassAt, rel: f64) -> ClassAt {
-        if rel <= 0.0 {
-            return at;
-        }
-        let n = self.len();
-        let mut j = 0;
-        while j < n {
-            if self.raw_block[self.block[j]] {
-                j += 1;
-                continue;
-            }
-            if self.pair[j] {
-                let m2 = at.y[j].powi(2) + at.y[j + 1].powi(2);
-                at.model[j] += rel * rel * m2;
-                at.model[j + 1] += rel * rel * m2;
-                j += 2;
-            } else {
-                at.model[j] += (rel * at.y[j]).powi(2);
-                j += 1;
-            }
-        }
-        at.pack();
-        at
-    }
-
     /// Blocks whose phase reference is fitted (each costs the fit a degree of freedom).
     pub(super) fn profiled_blocks(&self) -> usize {
         self.fitted.iter().filter(|&&p| p).count()
@@ -1270,12 +1220,8 @@ impl OrderModel {
             .map(|(b, a)| (*a, 4.0 * (b[0].1 * b[1].1).powi(2)))
             .collect();
         // Every class at the operating point.
-        let rel = self.on_order_error(op);
         let yc: Vec<Option<ClassAt>> = (0..grid.classes.len())
-            .map(|c| {
-                self.class_at(grid, c, [&bs, &be, &bf], &g_op)
-                    .map(|a| self.widen_on_order(a, rel))
-            })
+            .map(|c| self.class_at(grid, c, [&bs, &be, &bf], &g_op))
             .collect();
         // χ² of the record against components `y` with component variances `var(j)`
         // (noise of the record and of the library, and model error).

@@ -119,7 +119,7 @@ impl DetectBand {
         masked: impl Fn(u32) -> bool,
         false_alarm: f64,
     ) -> Option<BandTest> {
-        if sums.windows == 0 || healthy.is_empty() || !(sums.v > 0.0) {
+        if sums.windows == 0 || healthy.is_empty() || sums.v.is_nan() || sums.v <= 0.0 {
             return None;
         }
         let w = sums.windows as f64;
@@ -162,7 +162,7 @@ impl DetectSums {
     /// Add one window's lines: the magnitudes `amps` of orders `1..=K` and the noise
     /// `sigma` of one component; a window with a value not finite is not added.
     pub(in crate::diagnose::matcher) fn add(&mut self, amps: &[f64], sigma: f64) {
-        if !(sigma.is_finite() && sigma > 0.0) || !amps.iter().all(|a| a.is_finite()) {
+        if !sigma.is_finite() || sigma <= 0.0 || amps.iter().any(|a| !a.is_finite()) {
             return;
         }
         if self.e2.len() < amps.len() {
@@ -185,9 +185,11 @@ mod tests {
     fn patnaik_reduces_to_the_central_quantile() {
         let a = ncx2_isf(16.0, 0.0, 1e-3);
         assert!((a - chi2_isf(16.0, 1e-3)).abs() < 1e-9, "{a}");
-        // ncχ²(16, λ = 20): 99.9 % point 72.5 (scipy.stats.ncx2.isf(1e-3, 16, 20)).
+        // ncχ²(16, λ = 20): 99.9 % point 76.34 (the Poisson mixture of central χ²'s,
+        // Σ_j e^{−λ/2}(λ/2)^j/j! · Q(χ²_{16+2j} > x), solved for 1e-3 independently);
+        // Patnaik errs a little high (conservative), within 3 %.
         let b = ncx2_isf(16.0, 20.0, 1e-3);
-        assert!((b - 72.5).abs() < 2.5, "{b}");
+        assert!(b >= 76.34 - 0.5 && b < 76.34 * 1.03, "{b}");
     }
 
     /// Band noise only: T of healthy-like sums passes the test about `false_alarm` of

@@ -86,12 +86,8 @@ impl OrderModel {
             .filter(|(b, _)| b.len() == 2)
             .map(|(b, a)| (*a, 4.0 * (b[0].1 * b[1].1).powi(2)))
             .collect();
-        let rel = self.on_order_error(op);
         let yc: Vec<Option<ClassAt>> = (0..grid.classes.len())
-            .map(|c| {
-                self.class_at(grid, c, [&bs, &be, &bf], &g_op)
-                    .map(|a| self.widen_on_order(a, rel))
-            })
+            .map(|c| self.class_at(grid, c, [&bs, &be, &bf], &g_op))
             .collect();
         let healthy = grid.healthy_class().and_then(|c| yc[c].as_ref());
         let (nl, nd) = (grid.lengths.len(), grid.depths.len());
