@@ -127,7 +127,9 @@
 //!   weakly; its lines then sit a few times above the floor, the fundamental's phase
 //!   (the reference of the others) is noisy, and the length interval spans most of the
 //!   grid (honestly: the truth is inside it), with an estimate anywhere in it. These
-//!   make the p90 of the length error (README, "Accelerometer records").
+//!   make the p90 of the length error (README, "Accelerometer records"). Those the
+//!   order lines do not tell from healthy at all are detected by the detection band,
+//!   with a warning that their length and shape are not determined.
 //! - **Shape**, beyond rectangle against ramped shapes: as in displacement, a defect
 //!   deeper than the saturation depth unloads the ball whatever its profile.
 //! - **Depth** above the saturation depth: bounded from below only (`saturated`).

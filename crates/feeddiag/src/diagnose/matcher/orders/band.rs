@@ -26,7 +26,14 @@
 //! bins of the excitation is left out: the excitation's harmonics in the band beat at
 //! multiples of its frequency, a line the squared envelope cannot tell from the
 //! defect's. The length and shape still come from the fit: this test only decides
-//! "defect" against "healthy", and its intervals are then wide (honestly).
+//! "defect" against "healthy"; a defect it alone detects carries a warning that its
+//! length and shape are not determined (`OrderStatistic::band_only`).
+//!
+//! Measured on fresh seeds 9191–9198 (README, "Accelerometer records"): detection of
+//! defects ≥ 5 µm 99.6–100 % at 10, 25.6 and 48 kHz and at the nodes (third pass:
+//! 98.98–100 %); of 2 800 healthy records, one was taken by this test (at a node). The
+//! stream's running estimate does not use the test (its windows overlap, and `T`'s
+//! distribution assumes independent windows).
 
 use crate::numeric::gamma::chi2_isf;
 
