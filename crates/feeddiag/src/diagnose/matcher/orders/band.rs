@@ -196,7 +196,7 @@ mod tests {
         // Σ_j e^{−λ/2}(λ/2)^j/j! · Q(χ²_{16+2j} > x), solved for 1e-3 independently);
         // Patnaik errs a little high (conservative), within 3 %.
         let b = ncx2_isf(16.0, 20.0, 1e-3);
-        assert!(b >= 76.34 - 0.5 && b < 76.34 * 1.03, "{b}");
+        assert!((76.34 - 0.5..76.34 * 1.03).contains(&b), "{b}");
     }
 
     /// Band noise only: T of healthy-like sums passes the test about `false_alarm` of
