@@ -1100,3 +1100,90 @@ fn class7_messages_are_clear() {
         assert!(o.stdout.contains("Limits on this machine"), "{cmd}");
     }
 }
+
+/// Found by a new user's trial (stop 22): a record's units and level, a CSV cut
+/// mid-number, a CSV piped as raw samples, outputs where a directory stands.
+#[test]
+fn class8_units_levels_and_cut_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let library = repo("signatures/liu2023/library.jsonl");
+    let lib = s(&library);
+    // The shipped healthy example, its excitation's metadata dropped (the force then
+    // unknown), written in m, in mm, and in µm mislabelled as m.
+    let mut r = feeddiag::io::read_record(
+        &repo("signatures/liu2023/examples/healthy.mcap"),
+        &Default::default(),
+    )
+    .unwrap();
+    r.meta.excitation = None;
+    let scaled = |gain: f64, units: Units| {
+        let mut x = r.clone();
+        x.samples.iter_mut().for_each(|v| *v *= gain);
+        x.meta.units = units;
+        x
+    };
+    let m = write(d, "m.csv", &scaled(1.0, Units::Metre));
+    let mm = write(d, "mm.csv", &scaled(1e3, Units::Other("mm".into())));
+    let um = write(d, "um_as_m.csv", &scaled(1e6, Units::Metre));
+    let verdict = |p: &Path| {
+        let o = accepted(d, &["diagnose", s(p), "--library", lib, "--json"], None);
+        let j = json(&o);
+        (
+            j["no_match"].as_bool().unwrap(),
+            j["defect"].as_bool().unwrap(),
+            o,
+        )
+    };
+    let (nm_m, def_m, _) = verdict(&m);
+    assert!(!nm_m && !def_m, "the healthy example in m is healthy");
+    // Declared mm: converted, and the same answer.
+    let (nm_mm, def_mm, o) = verdict(&mm);
+    assert!(!nm_mm && !def_mm, "{}", o.stdout);
+    assert!(o.says("converted to m (× 0.001)"), "{}", o.stdout);
+    // A million times too strong at an unknown force: not matched, and said why.
+    let (nm_um, _, o) = verdict(&um);
+    assert!(nm_um, "{}", o.stdout);
+    assert!(o.says("another sensor gain or unit"), "{}", o.stdout);
+
+    // A CSV cut mid-number (`-7.8e-08` → `-7.8`) ends without a newline: its last line
+    // is left out with a warning, and the verdict is the whole file's.
+    let text = std::fs::read_to_string(&m).unwrap();
+    let last = text.trim_end().rsplit_once('\n').unwrap().1.to_string();
+    let cut_at = text.trim_end().len() - last.len() + last.find('.').unwrap() + 3;
+    let cut = d.join("cut.csv");
+    std::fs::write(&cut, &text[..cut_at]).unwrap();
+    let (nm_cut, def_cut, o) = verdict(&cut);
+    assert!(!nm_cut && !def_cut, "{}", o.stdout);
+    assert!(o.says("ends without a newline"), "{}", o.stdout);
+
+    // A CSV piped where raw f32 samples are expected: refused, naming the flag.
+    refused(
+        d,
+        &[
+            "stream",
+            "--bearing",
+            "skf-6205",
+            "--rpm",
+            "1797",
+            "--fs",
+            "10000",
+        ],
+        Some(&m),
+        &["--format csv"],
+    );
+    // An output where a directory stands: refused before the work, nothing left.
+    std::fs::create_dir(d.join("out.html")).unwrap();
+    refused(
+        d,
+        &["diagnose", s(&m), "--library", lib, "--report", "out.html"],
+        None,
+        &["out.html", "directory"],
+    );
+    let left: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp-"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -135,6 +135,11 @@ fn builds_are_byte_identical_across_threads_and_shards() {
     assert!(!shard.is_complete());
     // Shards are balanced: 26 cells of 2 points in 3 parts → 9, 9, 8 cells.
     assert_eq!(shard.len(), 18);
+    // A shard is no library to diagnose against (it may lack the healthy entry every
+    // match is judged against): refused, naming the merge; the merged one is matched.
+    let e = feeddiag::diagnose::matcher::Matcher::new(&shard).unwrap_err();
+    assert!(e.to_string().contains("merge the shards"), "{e}");
+    assert!(feeddiag::diagnose::matcher::Matcher::new(&lib).is_ok());
 }
 
 #[test]

@@ -33,11 +33,40 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     resolved(a) == resolved(b)
 }
 
-/// Refuse to write `out` (given as `out_flag`) over the input `input` (`in_flag`).
+/// Refuse an output `out` (given as `out_flag`) that cannot be written as a file: a
+/// directory stands there, or its directory does not exist. Checked before the work, so
+/// a long build does not end in a failed rename.
 ///
 /// # Errors
-/// When both name the same file.
+/// Either case, naming the path.
+pub fn writable(out: &Path, out_flag: &str) -> anyhow::Result<()> {
+    if out.is_dir() {
+        bail!(
+            "{out_flag} '{}' is a directory: expected the path of a file to write",
+            out.display()
+        );
+    }
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{out_flag} '{}': its directory '{}' does not exist",
+            out.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// Refuse to write `out` (given as `out_flag`) over the input `input` (`in_flag`), or
+/// where it cannot be written ([`writable`]).
+///
+/// # Errors
+/// When both name the same file, or `out` is not writable as a file.
 pub fn refuse_same(out: &Path, input: &Path, out_flag: &str, in_flag: &str) -> anyhow::Result<()> {
+    writable(out, out_flag)?;
     if same_file(out, input) {
         bail!(
             "{out_flag} '{}' is the input {in_flag} '{}': writing it would destroy what is being read (choose another output)",

@@ -27,6 +27,7 @@ pub(crate) fn check_path(report: &Path, inputs: &[(&Path, &str)]) -> Result<()> 
             report.display()
         );
     }
+    super::paths::writable(report, "--report")?;
     for (input, flag) in inputs {
         super::paths::refuse_same(report, input, "--report", flag)?;
     }

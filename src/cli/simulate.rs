@@ -90,6 +90,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 p.display()
             );
         }
+        super::paths::writable(p, "-o")?;
         if let Some(m) = &a.problem.machine.machine {
             super::paths::refuse_same(p, m, "-o", "--machine")?;
         }

@@ -50,7 +50,11 @@ fn finish_registered(tmp: &Path, path: &Path, keep: bool) -> io::Result<()> {
     let mut files = live();
     files.retain(|p| p != tmp);
     if keep && !TERMINATING.load(Ordering::SeqCst) {
-        fs::rename(tmp, path)
+        // A rename that fails (the target a directory, another file system) leaves
+        // nothing behind either.
+        fs::rename(tmp, path).inspect_err(|_| {
+            let _ = fs::remove_file(tmp);
+        })
     } else {
         let _ = fs::remove_file(tmp);
         if keep {
@@ -132,5 +136,21 @@ mod tests {
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
         write_atomic(&out, |w| w.write_all(b"ok")).unwrap();
         assert_eq!(fs::read(&out).unwrap(), b"ok");
+    }
+
+    /// A target the rename cannot replace (a directory) fails naming it, and leaves
+    /// no temporary file.
+    #[test]
+    fn failed_rename_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("d.html");
+        fs::create_dir(&out).unwrap();
+        let e = write_atomic(&out, |w| w.write_all(b"x")).unwrap_err();
+        assert!(e.to_string().contains("d.html"), "{e}");
+        let names: Vec<_> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, [std::ffi::OsString::from("d.html")]);
     }
 }

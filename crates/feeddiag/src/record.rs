@@ -50,6 +50,49 @@ impl Units {
             other => Units::Other(other.to_string()),
         }
     }
+
+    /// The SI unit these units measure the same quantity in, and the factor that turns a
+    /// sample into it: 1 for `m`, `m/s`, `m/s²`; 9.806 65 for `g` (the standard gravity,
+    /// exact by definition); the decimal prefixes `mm`, `µm` (`um`), `nm` of each; and
+    /// the inch's (`in`, `mil`, `in/s`, `ips`), 0.0254 m exactly. `None`: dimensionless,
+    /// unknown, or units of no kinematic quantity.
+    pub fn in_si(&self) -> Option<(Units, f64)> {
+        const G: f64 = 9.806_65;
+        const INCH: f64 = 0.0254;
+        let (u, f) = match self {
+            Units::Metre => (Units::Metre, 1.0),
+            Units::MetrePerSecond => (Units::MetrePerSecond, 1.0),
+            Units::MetrePerSecondSquared => (Units::MetrePerSecondSquared, 1.0),
+            Units::StandardGravity => (Units::MetrePerSecondSquared, G),
+            Units::Unknown => return None,
+            Units::Other(s) => {
+                let s = s.trim();
+                let (base, rest) = match s.split_once('/') {
+                    Some((b, r)) => (b, Some(r)),
+                    None => (s, None),
+                };
+                let length = match base {
+                    "mm" => 1e-3,
+                    "um" | "µm" | "μm" => 1e-6,
+                    "nm" => 1e-9,
+                    "in" => INCH,
+                    "mil" => 1e-3 * INCH,
+                    "ips" if rest.is_none() => return Some((Units::MetrePerSecond, INCH)),
+                    "mg" if rest.is_none() => {
+                        return Some((Units::MetrePerSecondSquared, 1e-3 * G))
+                    }
+                    _ => return None,
+                };
+                match rest {
+                    None => (Units::Metre, length),
+                    Some("s") => (Units::MetrePerSecond, length),
+                    Some("s^2" | "s2" | "s²") => (Units::MetrePerSecondSquared, length),
+                    Some(_) => return None,
+                }
+            }
+        };
+        Some((u, f))
+    }
 }
 
 /// A harmonic excitation applied to the machine while it was recorded, if known.
@@ -217,6 +260,23 @@ mod tests {
         ));
         r.meta.sample_rate_hz = 1.0;
         assert!(r.validate().is_ok());
+    }
+
+    #[test]
+    fn units_convert_to_si() {
+        let si = |s: &str| Units::from_symbol(s).in_si();
+        assert_eq!(si("m"), Some((Units::Metre, 1.0)));
+        assert_eq!(si("g"), Some((Units::MetrePerSecondSquared, 9.806_65)));
+        assert_eq!(si("mm"), Some((Units::Metre, 1e-3)));
+        assert_eq!(si("µm"), Some((Units::Metre, 1e-6)));
+        assert_eq!(si("um"), Some((Units::Metre, 1e-6)));
+        assert_eq!(si("mm/s"), Some((Units::MetrePerSecond, 1e-3)));
+        assert_eq!(si("mm/s^2"), Some((Units::MetrePerSecondSquared, 1e-3)));
+        assert_eq!(si("ips"), Some((Units::MetrePerSecond, 0.0254)));
+        assert_eq!(si("mil"), Some((Units::Metre, 0.0254e-3)));
+        assert_eq!(si("V"), None);
+        assert_eq!(si("mm/h"), None);
+        assert_eq!(si(""), None);
     }
 
     #[test]

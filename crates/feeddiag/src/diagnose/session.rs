@@ -230,19 +230,45 @@ pub fn library_session_with(
             ));
         }
     }
-    let (quantity, quantity_origin) = match (request.quantity, &meta.units) {
-        (Some(q), _) => (q, Origin::Given),
-        (None, Units::Metre) => (Quantity::Displacement, Origin::Metadata),
-        (None, Units::MetrePerSecond) => (Quantity::Velocity, Origin::Metadata),
-        (None, Units::MetrePerSecondSquared) => (Quantity::Acceleration, Origin::Metadata),
-        (None, _) => {
+    // The units' quantity and the factor to its SI unit (mm, µm, g, in/s, ...).
+    let si = meta.units.in_si().map(|(u, gain)| {
+        let q = match u {
+            Units::MetrePerSecond => Quantity::Velocity,
+            Units::MetrePerSecondSquared => Quantity::Acceleration,
+            _ => Quantity::Displacement,
+        };
+        (q, gain)
+    });
+    let (quantity, quantity_origin, gain) = match (request.quantity, si) {
+        (Some(q), Some((qu, gain))) if qu == q => (q, Origin::Given, gain),
+        (Some(q), Some((qu, _))) => {
             warnings.push(format!(
-                "'{source}': its units do not say what the samples are; taken as the library's {}",
-                header.quantity.name()
+                "'{source}': its units ({}) are of {}, but the samples are taken as {} as asked, unconverted",
+                meta.units.symbol(),
+                qu.name(),
+                q.name()
             ));
-            (header.quantity, Origin::Given)
+            (q, Origin::Given, 1.0)
+        }
+        (Some(q), None) => (q, Origin::Given, 1.0),
+        (None, Some((q, gain))) => (q, Origin::Metadata, gain),
+        (None, None) => {
+            warnings.push(format!(
+                "'{source}': its units ({}) do not say what the samples are; taken as the library's {} in {}",
+                if meta.units == Units::Unknown { "none" } else { meta.units.symbol() },
+                header.quantity.name(),
+                header.quantity.units().symbol()
+            ));
+            (header.quantity, Origin::Given, 1.0)
         }
     };
+    if gain != 1.0 {
+        warnings.push(format!(
+            "'{source}': samples in {}, converted to {} (× {gain})",
+            meta.units.symbol(),
+            quantity.units().symbol()
+        ));
+    }
     let Some(speed_hz) = speed_hz else {
         return Err(SessionError::Incomplete {
             missing: vec![RequestField::Speed],
@@ -322,7 +348,7 @@ pub fn library_session_with(
     let diagnoser = StreamingDiagnoser::new(
         meta.clone(),
         cfg,
-        matcher.at(op).at_rate(meta.sample_rate_hz),
+        matcher.at(op).at_rate(meta.sample_rate_hz).with_gain(gain),
     )?;
     Ok(LibrarySession {
         diagnoser,

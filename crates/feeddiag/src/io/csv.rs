@@ -65,8 +65,10 @@ pub struct CsvSource<R> {
     time_column: Option<usize>,
     line_no: u64,
     line: Vec<u8>,
-    /// Rows read ahead while deciding the rate.
-    pending: std::collections::VecDeque<(f64, Option<f64>)>,
+    /// Rows read ahead while deciding the rate: (sample, time, line number).
+    pending: std::collections::VecDeque<(f64, Option<f64>, u64)>,
+    /// Whether the last line read ended at the end of the input without a newline.
+    unterminated: bool,
     position: u64,
     last_t: Option<f64>,
     first_t: Option<f64>,
@@ -98,6 +100,7 @@ impl<R: BufRead> CsvSource<R> {
             line_no: 0,
             line: Vec::new(),
             pending: Default::default(),
+            unterminated: false,
             position: 0,
             last_t: None,
             first_t: None,
@@ -220,7 +223,12 @@ impl<R: BufRead> CsvSource<R> {
                             .into(),
                     });
                 }
-                let t: Vec<f64> = src.pending.iter().take(2).filter_map(|(_, t)| *t).collect();
+                let t: Vec<f64> = src
+                    .pending
+                    .iter()
+                    .take(2)
+                    .filter_map(|(_, t, _)| *t)
+                    .collect();
                 return Err(src.malformed(
                     "time column",
                     "two increasing times to give the sample rate",
@@ -230,7 +238,7 @@ impl<R: BufRead> CsvSource<R> {
         };
         src.meta.sample_rate_hz = rate;
         src.time_step = time_rate.map(|r| 1.0 / r).or(Some(1.0 / rate));
-        if let Some((_, Some(t0))) = src.pending.front() {
+        if let Some((_, Some(t0), _)) = src.pending.front() {
             src.meta.start_time_s = *t0;
         }
         Ok(src)
@@ -269,7 +277,7 @@ impl<R: BufRead> CsvSource<R> {
     /// median step by more than 1 % and more than the numbers' resolution (a gap or a
     /// restart among them), then `1/median step`. `None` without two increasing times.
     fn time_column_rate(&self) -> Option<f64> {
-        let t: Vec<f64> = self.pending.iter().filter_map(|(_, t)| *t).collect();
+        let t: Vec<f64> = self.pending.iter().filter_map(|(_, t, _)| *t).collect();
         let (first, last) = (*t.first()?, *t.last()?);
         if t.len() < 2 || last <= first || last.is_nan() || first.is_nan() {
             return None;
@@ -308,7 +316,7 @@ impl<R: BufRead> CsvSource<R> {
     /// Relative disagreement between two rates that the time column's precision allows
     /// over the rows read ahead: four quanta of its numbers over the span, at least 1e-6.
     fn rate_tolerance(&self) -> f64 {
-        let t: Vec<f64> = self.pending.iter().filter_map(|(_, t)| *t).collect();
+        let t: Vec<f64> = self.pending.iter().filter_map(|(_, t, _)| *t).collect();
         let span = match (t.first(), t.last()) {
             (Some(a), Some(b)) if b > a => b - a,
             _ => return 1e-6,
@@ -358,6 +366,7 @@ impl<R: BufRead> CsvSource<R> {
                 break;
             }
         }
+        self.unterminated = !self.line.ends_with(b"\n");
         self.line_no += 1;
         let s = std::str::from_utf8(&self.line).map_err(|_| {
             self.malformed(
@@ -369,14 +378,24 @@ impl<R: BufRead> CsvSource<R> {
         Ok(Some(s.trim_end_matches(['\n', '\r']).to_string()))
     }
 
-    /// The next data row: (sample, time).
-    fn parse_row(&mut self) -> Result<Option<(f64, Option<f64>)>, ReadError> {
+    /// The next data row: (sample, time, line number). A last line without a newline
+    /// may have been cut mid-number (`-7.8374857` of `-7.8374857e-08`), which no check
+    /// of the number can tell: it is left out, with a warning.
+    fn parse_row(&mut self) -> Result<Option<(f64, Option<f64>, u64)>, ReadError> {
         loop {
             let Some(line) = self.next_line()? else {
                 return Ok(None);
             };
             if line.trim().is_empty() || line.starts_with('#') {
                 continue;
+            }
+            if self.unterminated {
+                let shown: String = line.chars().take(60).collect();
+                self.warnings.push(format!(
+                    "line {}: the input ends without a newline, so its last line ('{shown}') may be cut: it is left out",
+                    self.line_no
+                ));
+                return Ok(None);
             }
             let cells: Vec<&str> = line.split(self.delimiter).collect();
             let get = |i: usize, name: &str| -> Result<f64, ReadError> {
@@ -406,11 +425,11 @@ impl<R: BufRead> CsvSource<R> {
                 }
                 None => None,
             };
-            return Ok(Some((x, t)));
+            return Ok(Some((x, t, self.line_no)));
         }
     }
 
-    fn check_step(&mut self, t: f64) {
+    fn check_step(&mut self, t: f64, line_no: u64) {
         if let Some(prev) = self.last_t {
             // Against the time column's own step: a header rate that disagrees with it
             // is one message (at the start), not one per row.
@@ -422,7 +441,7 @@ impl<R: BufRead> CsvSource<R> {
                     self.warnings.push(format!(
                         "line {}: time step {step} s, expected {dt} s (gap, overlap or jitter; \
                          samples joined)",
-                        self.line_no
+                        line_no
                     ));
                 } else if self.step_warnings == MAX_STEP_WARNINGS {
                     self.warnings
@@ -459,7 +478,7 @@ impl<R: BufRead> SampleSource for CsvSource<R> {
                 Some(r) => Some(r),
                 None => self.parse_row()?,
             };
-            let Some((x, t)) = row else {
+            let Some((x, t, line_no)) = row else {
                 self.done = true;
                 break;
             };
@@ -467,7 +486,7 @@ impl<R: BufRead> SampleSource for CsvSource<R> {
                 return Err(non_finite(&self.meta.source, self.position, x));
             }
             if let Some(t) = t {
-                self.check_step(t);
+                self.check_step(t, line_no);
             }
             out.push(x);
             self.position += 1;
@@ -551,6 +570,39 @@ mod tests {
     fn read(text: &str, opts: &ReadOptions) -> Result<Record, ReadError> {
         let mut src = CsvSource::new(text.as_bytes(), opts, "mem.csv")?;
         super::super::stream::collect(&mut src)
+    }
+
+    /// A file cut mid-number ends without a newline: its last line is left out, said in
+    /// a warning naming the line; the time steps' warnings name the rows' own lines
+    /// (not the lines read ahead to find the rate).
+    #[test]
+    fn a_cut_last_line_is_left_out_and_warnings_name_their_lines() {
+        let opts = ReadOptions::default();
+        let r = read("time_s,x [m]\n0,1e-7\n0.1,2e-7\n0.2,-7.83", &opts).unwrap();
+        assert_eq!(r.samples, [1e-7, 2e-7]);
+        assert_eq!(r.meta.warnings.len(), 1, "{:?}", r.meta.warnings);
+        assert!(
+            r.meta.warnings[0].starts_with("line 4:") && r.meta.warnings[0].contains("-7.83"),
+            "{:?}",
+            r.meta.warnings
+        );
+        // The same with its newline: every row.
+        let r = read("time_s,x [m]\n0,1e-7\n0.1,2e-7\n0.2,-7.83\n", &opts).unwrap();
+        assert_eq!(r.samples.len(), 3);
+        assert!(r.meta.warnings.is_empty(), "{:?}", r.meta.warnings);
+        // A gap between lines 4 and 5 of a file longer than the rows read ahead.
+        let mut text = String::from("time_s,x [m]\n");
+        for i in 0..(RATE_LOOKAHEAD_ROWS + 50) {
+            let t = if i >= 3 { i + 1 } else { i };
+            text.push_str(&format!("{},{}\n", t as f64 * 0.001, i));
+        }
+        let r = read(&text, &opts).unwrap();
+        assert_eq!(r.meta.warnings.len(), 1, "{:?}", r.meta.warnings);
+        assert!(
+            r.meta.warnings[0].starts_with("line 5:"),
+            "{:?}",
+            r.meta.warnings
+        );
     }
 
     #[test]

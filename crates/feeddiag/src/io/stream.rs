@@ -189,6 +189,26 @@ pub struct RawF32Source<R> {
     carry: usize,
     position: u64,
     warnings: Vec<String>,
+    /// Whether the stream's first bytes were looked at ([`SNIFF_BYTES`]).
+    sniffed: bool,
+}
+
+/// Bytes at the start of a raw stream that are looked at for another format's.
+const SNIFF_BYTES: usize = 64;
+
+/// What the start of a stream read as raw `f32le` is, if it looks like another format: an
+/// MCAP file (its magic), or text (printable ASCII with a comma or a newline: a CSV).
+/// Sixteen samples of real data are text by chance with a probability far below 1e-10
+/// (each byte printable with odds 95/256, the mantissas' bytes near uniform).
+fn sniff(start: &[u8]) -> Option<(&'static str, &'static str)> {
+    if start.starts_with(b"\x89MCAP") {
+        return Some(("an MCAP file", "--format mcap"));
+    }
+    let text = start
+        .iter()
+        .all(|&b| matches!(b, b'\t' | b'\n' | b'\r' | 0x20..=0x7e));
+    (start.len() >= 16 && text && start.iter().any(|&b| b == b',' || b == b'\n'))
+        .then_some(("text (a CSV)", "--format csv"))
 }
 
 impl<R: Read> RawF32Source<R> {
@@ -201,6 +221,7 @@ impl<R: Read> RawF32Source<R> {
             carry: 0,
             position: 0,
             warnings: Vec::new(),
+            sniffed: false,
         }
     }
 }
@@ -211,23 +232,41 @@ impl<R: Read> SampleSource for RawF32Source<R> {
     }
 
     fn read_chunk(&mut self, out: &mut Vec<f64>, max: usize) -> Result<usize, ReadError> {
-        let want = max.max(1).saturating_mul(4).min(1 << 20);
+        let want = max
+            .max(1)
+            .saturating_mul(4)
+            .min(1 << 20)
+            .max(if self.sniffed { 0 } else { SNIFF_BYTES });
         if self.buf.len() < want {
             self.buf.resize(want, 0);
         }
-        // Read until at least one whole sample is available, or EOF.
+        // Read until at least one whole sample is available (at the start, the bytes
+        // looked at for another format), or EOF.
+        let need = if self.sniffed { 4 } else { SNIFF_BYTES };
         let mut have = self.carry;
         loop {
             match self.reader.read(&mut self.buf[have..want]) {
                 Ok(0) => break,
                 Ok(n) => {
                     have += n;
-                    if have >= 4 {
+                    if have >= need {
                         break;
                     }
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
                 Err(e) => return Err(ReadError::io(self.meta.source.as_ref(), e)),
+            }
+        }
+        if !self.sniffed {
+            self.sniffed = true;
+            if let Some((what, flag)) = sniff(&self.buf[..have.min(SNIFF_BYTES)]) {
+                return Err(ReadError::Malformed {
+                    path: PathBuf::from(&self.meta.source),
+                    format: "f32le",
+                    item: "its first bytes".into(),
+                    expected: format!("raw little-endian f32 samples (for {what}, give {flag})"),
+                    got: what.into(),
+                });
             }
         }
         let whole = have / 4;
@@ -264,6 +303,36 @@ impl<R: Read> SampleSource for RawF32Source<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A CSV or an MCAP file piped as raw samples is refused naming the format to give;
+    /// raw samples of small and large values, trickled a byte at a time, are read.
+    #[test]
+    fn text_or_mcap_read_as_raw_is_refused() {
+        let csv = b"# feeddiag record\n# sample_rate_hz=10000.0\ntime_s,x [m]\n0,1e-7\n";
+        let mut src = RawF32Source::new(&csv[..], RecordMeta::new(1000.0, "x"));
+        let e = src
+            .read_chunk(&mut Vec::new(), 100)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--format csv"), "{e}");
+        let mut mcap = b"\x89MCAP0\r\n".to_vec();
+        mcap.extend_from_slice(&[0u8; 64]);
+        let mut src = RawF32Source::new(&mcap[..], RecordMeta::new(1000.0, "x"));
+        let e = src
+            .read_chunk(&mut Vec::new(), 100)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--format mcap"), "{e}");
+        for scale in [1e-7f32, 1.0, 3e4] {
+            let bytes: Vec<u8> = (0..40)
+                .flat_map(|i| (scale * ((i as f32) * 0.37).sin()).to_le_bytes())
+                .collect();
+            let mut src = RawF32Source::new(Trickle(&bytes), RecordMeta::new(1000.0, "x"));
+            let mut out = Vec::new();
+            while src.read_chunk(&mut out, 7).unwrap() > 0 {}
+            assert_eq!(out.len(), 40);
+        }
+    }
 
     /// A reader that hands out one byte at a time.
     struct Trickle<'a>(&'a [u8]);

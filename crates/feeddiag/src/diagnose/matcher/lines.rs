@@ -220,3 +220,50 @@ pub(super) fn left_out(e: &mut super::Estimate, left_out: &[u32], bpfo_hz: f64) 
     }
     r.masked_orders.sort_unstable();
 }
+
+/// Say why an estimate refused by the level check ([`super::MatcherConfig::level_ok`]) is
+/// not matched: a warning on its lines naming the level, the factor and the force it was
+/// judged at (no warning when the level passed or was not checked).
+pub(super) fn level_refused(
+    e: &mut super::Estimate,
+    config: &super::MatcherConfig,
+    op: &OperatingPoint,
+    level_name: &str,
+) {
+    let Some(ratio) = e.statistic.as_ref().map(|s| s.level_ratio) else {
+        return;
+    };
+    let force_known = op.force_n.is_finite();
+    if !ratio.is_finite() || config.level_ok(ratio, force_known) {
+        return;
+    }
+    let what = if level_name == "exc_line_amp" {
+        "the excitation's line"
+    } else {
+        "the RMS"
+    };
+    let at = if force_known {
+        format!(
+            "within {}× of the healthy entry's at F0 = {} N",
+            config.level_tolerance, op.force_n
+        )
+    } else {
+        format!(
+            "at most {}× the healthy entry's at the library's force (F0 not given; give it to check the level both ways)",
+            config.level_tolerance * super::UNKNOWN_FORCE_SPAN
+        )
+    };
+    let factor = if (0.01..1e4).contains(&ratio) {
+        format!("{ratio:.2}")
+    } else {
+        format!("{ratio:.2e}")
+    };
+    let w = format!(
+        "the record's level ({what}) is {factor}× the healthy entry's, where {at} is expected: another sensor gain or unit (a file in mm or µm read as metres, in g read as m/s²), or another machine; not matched"
+    );
+    if let Some(r) = e.lines.as_mut() {
+        if !r.warnings.contains(&w) {
+            r.warnings.push(w);
+        }
+    }
+}

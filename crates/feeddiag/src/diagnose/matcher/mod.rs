@@ -282,7 +282,28 @@ impl MatcherConfig {
     pub fn level_within(&self, ratio: f64) -> bool {
         ratio.is_finite() && ratio <= self.level_tolerance && ratio >= 1.0 / self.level_tolerance
     }
+
+    /// Whether a record's level `ratio` ([`OrderStatistic::level_ratio`]) lets it be
+    /// matched: `NaN` (not checked) does; at a known force, within
+    /// [`MatcherConfig::level_tolerance`] either way; at an unknown force (its level
+    /// then over the healthy entry's at the library's force node) only a ceiling,
+    /// [`UNKNOWN_FORCE_SPAN`] times the tolerance: the record may be of any F0 up to
+    /// that many times the node's, and a weaker one (F0 down to 0) is no sign of a wrong
+    /// gain, but a healthy record in µm or mm read as metres is 10³–10⁶ too strong.
+    pub fn level_ok(&self, ratio: f64, force_known: bool) -> bool {
+        if ratio.is_nan() {
+            true
+        } else if force_known {
+            self.level_within(ratio)
+        } else {
+            ratio <= self.level_tolerance * UNKNOWN_FORCE_SPAN
+        }
+    }
 }
+
+/// At an unknown force, the forces up to this many times the library's node that a
+/// record's level is taken to allow ([`MatcherConfig::level_ok`]).
+pub const UNKNOWN_FORCE_SPAN: f64 = 10.0;
 
 impl Default for MatcherConfig {
     fn default() -> Self {
@@ -456,7 +477,10 @@ pub struct OrderStatistic {
     pub dof: usize,
     /// Detection threshold on `chi2_healthy`: the `1 − false_alarm` point of `χ²_dof`.
     pub threshold: f64,
-    /// The record's RMS over the healthy entry's at its operating point.
+    /// The record's level (the excitation's line `exc_line_amp` where the library holds
+    /// it, else the RMS) over the healthy entry's at its operating point, scaled to the
+    /// record's force; at an unknown force, over the healthy entry's at the library's
+    /// force node ([`MatcherConfig::level_ok`]); `NaN`: not checked.
     pub level_ratio: f64,
 }
 
@@ -535,6 +559,9 @@ pub struct Matcher {
     resampled: Vec<f64>,
     /// What the last window's order lines were measured at.
     last_lines: Option<LineReport>,
+    /// The factor that turns a record's samples into the library's SI units
+    /// ([`Matcher::with_gain`]).
+    gain: f64,
 }
 
 /// The library's extractor, rebuilt on clone (a [`FeatureExtractor`] holds FFT plans and
@@ -599,7 +626,17 @@ impl Matcher {
             return Err(MatchError::Library("no entries".into()));
         }
         let header = library.header();
+        if let Some(sh) = header.shard {
+            return Err(MatchError::Library(format!(
+                "it is shard {sh} of a build, not a whole library: merge the shards first (`feeddiag library merge`)"
+            )));
+        }
         let grid = Grid::new(library);
+        if grid.healthy_class().is_none() {
+            return Err(MatchError::Library(
+                "it has no healthy entry (shape `none`), which every match is judged against: build it with `none` among the grid's shapes".into(),
+            ));
+        }
         let generic = GenericModel::new(library, &grid)?;
         let orders = OrderModel::new(library, &grid, &config);
         // A record's order lines are measured as the configuration says; the library's
@@ -633,6 +670,7 @@ impl Matcher {
             resampler: None,
             resampled: Vec::new(),
             last_lines: None,
+            gain: 1.0,
         })
     }
 
@@ -642,6 +680,14 @@ impl Matcher {
     /// ([`crate::signal::resample`]).
     pub fn at_rate(mut self, sample_rate_hz: f64) -> Self {
         self.record_rate_hz = Some(sample_rate_hz);
+        self
+    }
+
+    /// The matcher for records in another unit than the library's SI one: each window's
+    /// samples are multiplied by `gain`, the record's unit in the library's (1e-3 for
+    /// mm, 9.806 65 for g; [`crate::record::Units::in_si`]), before its features.
+    pub fn with_gain(mut self, gain: f64) -> Self {
+        self.gain = gain;
         self
     }
 
@@ -798,6 +844,7 @@ impl Matcher {
             };
             lines::attach(&mut e, reports);
             lines::left_out(&mut e, &left_out, om.bpfo(op_m.speed_rad_s));
+            lines::level_refused(&mut e, &self.config, &op_m, om.level_name());
             return Ok(e);
         }
         let windows: Vec<FeatureVector> = windows.iter().map(|(w, _)| (*w).clone()).collect();
@@ -965,6 +1012,11 @@ impl Matcher {
             r.samples.extend_from_slice(&self.resampled);
             r.meta.sample_rate_hz = self.sample_rate_hz;
         }
+        if self.gain != 1.0 {
+            for v in &mut r.samples {
+                *v *= self.gain;
+            }
+        }
         r.meta.shaft_speed_hz = Some(op.speed_rad_s / (2.0 * std::f64::consts::PI));
         // The excitation's lines are removed before the order lines are measured (an
         // unknown excitation, NaN, is looked for).
@@ -1095,6 +1147,7 @@ impl WindowEstimator for Matcher {
         let mut e = om.estimate(&self.grid, &self.config, &query, &r.op).ok()?;
         // The lines of the last window.
         lines::attach(&mut e, self.last_lines.iter().cloned().collect());
+        lines::level_refused(&mut e, &self.config, &r.op, om.level_name());
         Some(e)
     }
 

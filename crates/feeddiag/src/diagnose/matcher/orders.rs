@@ -500,6 +500,11 @@ impl OrderModel {
     }
 
     /// The kinematic BPFO at `speed_rad_s`, Hz.
+    /// The feature the level check reads: `exc_line_amp` or `rms`.
+    pub(super) fn level_name(&self) -> &'static str {
+        self.level_name
+    }
+
     pub(super) fn bpfo(&self, speed_rad_s: f64) -> f64 {
         self.bearing
             .fault_frequencies(speed_rad_s / (2.0 * std::f64::consts::PI))
@@ -1232,8 +1237,13 @@ impl OrderModel {
         } else {
             scale.is_finite() && scale >= 0.5
         };
+        // An unknown force: the level over the healthy entry's at the node, held only to
+        // a ceiling (`MatcherConfig::level_ok`).
+        let force_known = op.force_n.is_finite();
         let level_ratio = if level_checked {
             healthy.map_or(f64::NAN, |h| rms_q / (h.rms * scale))
+        } else if !force_known {
+            healthy.map_or(f64::NAN, |h| rms_q / h.rms)
         } else {
             f64::NAN
         };
@@ -1464,7 +1474,11 @@ impl OrderModel {
             ),
         };
         let p_fit = chi2_sf(dof_fit as f64, d2_fit);
-        let level_ok = !level_checked || config.level_within(level_ratio);
+        let level_ok = if level_checked {
+            config.level_within(level_ratio)
+        } else {
+            config.level_ok(level_ratio, force_known)
+        };
         // Evidence: the nodes nearest in D².
         let mut node_d2: Vec<(usize, usize, f64)> = yc
             .iter()

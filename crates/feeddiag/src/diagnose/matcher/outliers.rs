@@ -49,10 +49,9 @@ pub(super) fn refit(
     op: &OperatingPoint,
     first: &Estimate,
 ) -> Result<Option<(Estimate, Vec<u32>)>, MatchError> {
-    let level_ok = first
-        .statistic
-        .as_ref()
-        .is_some_and(|s| !s.level_ratio.is_finite() || config.level_within(s.level_ratio));
+    let level_ok = first.statistic.as_ref().is_some_and(|s| {
+        !s.level_ratio.is_finite() || config.level_ok(s.level_ratio, op.force_n.is_finite())
+    });
     if !first.no_match || !level_ok {
         return Ok(None);
     }
