@@ -462,12 +462,20 @@ pub fn run(args: &Args) -> Result<()> {
         }
         writeln!(
             out,
-            "{}: {} (confidence {:.2}; {} windows of {} samples; severity {} in window {})",
+            "{}: {} (confidence {:.2}; {} {} of {} samples; severity {} in window {})",
             path.display(),
             fault,
             confidence,
             summary.running.windows,
-            summary.window_samples,
+            if summary.running.windows == 1 {
+                "window"
+            } else {
+                "windows"
+            },
+            // A record shorter than the window is diagnosed whole, as one window.
+            summary
+                .window_samples
+                .min(usize::try_from(summary.samples).unwrap_or(usize::MAX)),
             d.severity.level,
             rep.window
         )?;

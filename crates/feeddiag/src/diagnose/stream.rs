@@ -301,9 +301,11 @@ pub struct QuantityTally {
     pub mean: f64,
     /// Their sample standard deviation (0 for one window).
     pub sd: f64,
-    /// `mean − 1.96·sd/√n`; `-∞` (`null` in JSON) with fewer than two windows.
+    /// `mean − 1.96·sd/√n`, at least the least window's value; `-∞` (`null` in JSON)
+    /// with fewer than two windows.
     pub low: f64,
-    /// `mean + 1.96·sd/√n`; `+∞` (`null` in JSON) with fewer than two windows.
+    /// `mean + 1.96·sd/√n`, at most the greatest window's value; `+∞` (`null` in JSON)
+    /// with fewer than two windows.
     pub high: f64,
 }
 
@@ -314,6 +316,9 @@ struct Welford {
     n: u64,
     mean: f64,
     m2: f64,
+    /// The least and the greatest value seen: the mean lies between them.
+    min: f64,
+    max: f64,
 }
 
 impl Welford {
@@ -322,6 +327,8 @@ impl Welford {
         let d = x - self.mean;
         self.mean += d / self.n as f64;
         self.m2 += d * (x - self.mean);
+        self.min = self.min.min(x);
+        self.max = self.max.max(x);
     }
 
     fn tally(&self) -> QuantityTally {
@@ -331,7 +338,13 @@ impl Welford {
         } else {
             let sd = (self.m2.max(0.0) / (self.n - 1) as f64).sqrt();
             let half = z * sd / (self.n as f64).sqrt();
-            (sd, self.mean - half, self.mean + half)
+            // Within the values seen (the mean of the windows cannot leave them: a
+            // depth's interval never below its least window's, nor below 0).
+            (
+                sd,
+                (self.mean - half).max(self.min),
+                (self.mean + half).min(self.max),
+            )
         };
         QuantityTally {
             name: self.name.to_string(),
@@ -810,6 +823,8 @@ impl<E: WindowEstimator> StreamingDiagnoser<E> {
                         n: 0,
                         mean: 0.0,
                         m2: 0.0,
+                        min: f64::INFINITY,
+                        max: f64::NEG_INFINITY,
                     });
                     t.quantities.len() - 1
                 }
@@ -1206,6 +1221,25 @@ mod tests {
             hop_s: Some(1.0),
         };
         StreamingDiagnoser::new(RecordMeta::new(10.0, "x"), cfg, MeasuredEst).unwrap()
+    }
+
+    /// Two windows far apart: the normal interval of their mean would reach below 0; it
+    /// is kept within the values seen.
+    #[test]
+    fn a_quantity_interval_stays_within_the_windows() {
+        let mut w = Welford {
+            name: "depth_mm",
+            n: 0,
+            mean: 0.0,
+            m2: 0.0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        };
+        w.add(0.01);
+        w.add(1.0);
+        let t = w.tally();
+        assert!(t.mean - 1.96 * t.sd / 2f64.sqrt() < 0.0);
+        assert_eq!((t.low, t.high), (0.01, 1.0));
     }
 
     #[test]

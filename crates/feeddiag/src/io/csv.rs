@@ -121,7 +121,8 @@ impl<R: BufRead> CsvSource<R> {
                     "end of input",
                 ));
             };
-            let line = line.trim().to_string();
+            // A byte-order mark (spreadsheets write one) is no part of the first name.
+            let line = line.trim_start_matches('\u{feff}').trim().to_string();
             if line.is_empty() {
                 continue;
             }
@@ -586,6 +587,9 @@ mod tests {
             "{:?}",
             r.meta.warnings
         );
+        // A byte-order mark before the header is no part of the time column's name.
+        let r = read("\u{feff}time_s,x [m]\n0,1\n0.1,2\n", &opts).unwrap();
+        assert_eq!(r.samples, [1.0, 2.0]);
         // The same with its newline: every row.
         let r = read("time_s,x [m]\n0,1e-7\n0.1,2e-7\n0.2,-7.83\n", &opts).unwrap();
         assert_eq!(r.samples.len(), 3);

@@ -324,6 +324,19 @@ pub fn check_header(bytes: &[u8]) -> Result<bool, MatError> {
             "zero bytes in the first 4 bytes",
         ));
     }
+    // v7.3 files carry a v5-like text header but are HDF5 inside (version 0x0200).
+    let version = if &bytes[126..128] == b"MI" {
+        u16::from_be_bytes([bytes[124], bytes[125]])
+    } else {
+        u16::from_le_bytes([bytes[124], bytes[125]])
+    };
+    if bytes.starts_with(b"MATLAB 7.3") || version == 0x0200 {
+        return Err(err(
+            "header",
+            "a MAT v5–v7 file (v7.3 is HDF5 inside and is not read: save it with `save(..., '-v7')` in MATLAB, or `scipy.io.savemat`)",
+            "a v7.3 (HDF5) file",
+        ));
+    }
     match &bytes[126..128] {
         b"IM" => Ok(false),
         b"MI" => Ok(true),
@@ -763,6 +776,18 @@ mod tests {
         h[124..126].copy_from_slice(&0x0100u16.to_le_bytes());
         h[126..128].copy_from_slice(b"IM");
         h
+    }
+
+    /// A v7.3 file (HDF5 inside) is refused saying how to save a readable one.
+    #[test]
+    fn v73_is_refused_with_the_way_out() {
+        let mut h = vec![b' '; 512];
+        h[..19].copy_from_slice(b"MATLAB 7.3 MAT-file");
+        h[124..126].copy_from_slice(&0x0200u16.to_le_bytes());
+        h[126..128].copy_from_slice(b"IM");
+        let e = check_header(&h).unwrap_err().to_string();
+        assert!(e.contains("v7.3") && e.contains("-v7"), "{e}");
+        assert_eq!(check_header(&header()).ok(), Some(false));
     }
 
     fn el(typ: u32, data: &[u8]) -> Vec<u8> {

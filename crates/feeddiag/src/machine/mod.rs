@@ -353,6 +353,19 @@ impl Machine {
                 why: "the inner raceway must be smaller than the outer".into(),
             });
         }
+        // The balls' centres lie between the raceways (d_bm ≈ (d_bi + d_bo)/2).
+        if !(b.inner_race_diameter_mm < b.pitch_diameter_mm
+            && b.pitch_diameter_mm < b.outer_race_diameter_mm)
+        {
+            return Err(MachineError::Inconsistent {
+                field: "bearing.pitch_diameter_mm",
+                other: "bearing.inner_race_diameter_mm",
+                why: format!(
+                    "the pitch circle ({} mm) must lie between the raceways ({} and {} mm)",
+                    b.pitch_diameter_mm, b.inner_race_diameter_mm, b.outer_race_diameter_mm
+                ),
+            });
+        }
         let balls_arc = f64::from(b.balls_per_row) * b.ball_diameter_mm;
         if balls_arc >= std::f64::consts::PI * b.pitch_diameter_mm {
             return Err(MachineError::Inconsistent {
@@ -366,6 +379,23 @@ impl Machine {
         }
         positive("screw.pitch_diameter_mm", s.pitch_diameter_mm)?;
         positive("screw.lead_mm", s.lead_mm)?;
+        if s.pitch_diameter_mm > 1000.0 {
+            return Err(MachineError::OutOfRange {
+                field: "screw.pitch_diameter_mm",
+                value: s.pitch_diameter_mm,
+                expected: "a ball screw's pitch diameter in mm (at most 1000; Table 2: 42)",
+            });
+        }
+        if s.lead_mm >= std::f64::consts::PI * s.pitch_diameter_mm {
+            return Err(MachineError::Inconsistent {
+                field: "screw.lead_mm",
+                other: "screw.pitch_diameter_mm",
+                why: format!(
+                    "a lead of {} mm on a {} mm pitch circle is a helix steeper than 45°: no ball screw",
+                    s.lead_mm, s.pitch_diameter_mm
+                ),
+            });
+        }
         positive("screw.length_m", s.length_m)?;
         positive("screw.mass_kg", s.mass_kg)?;
         positive("screw.youngs_modulus_gpa", s.youngs_modulus_gpa)?;
@@ -576,5 +606,26 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("nut_start_m"));
+        // Absurd geometry that every positive check lets through.
+        for (edit, field) in [
+            (
+                (|m: &mut Machine| m.bearing.pitch_diameter_mm = 1e300) as fn(&mut Machine),
+                "bearing.pitch_diameter_mm",
+            ),
+            (
+                |m: &mut Machine| m.bearing.pitch_diameter_mm = 30.0,
+                "bearing.pitch_diameter_mm",
+            ),
+            (
+                |m: &mut Machine| m.screw.pitch_diameter_mm = 1e300,
+                "screw.pitch_diameter_mm",
+            ),
+            (|m: &mut Machine| m.screw.lead_mm = 500.0, "screw.lead_mm"),
+        ] {
+            let mut m = Machine::liu2023();
+            edit(&mut m);
+            let e = m.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "{field}: {e}");
+        }
     }
 }
