@@ -245,6 +245,10 @@ fn stream_library_prints_the_windows_of_diagnose_library() {
         let summary = lines.last().unwrap();
         assert_eq!(summary["type"], "summary");
         assert_eq!(summary["complete"], true);
+        // The summary's verdict is the file-level answer, the windows' vote beside it.
+        assert_eq!(summary["verdict"], diag["verdict"], "{what}");
+        assert_eq!(summary["basis"], diag["estimate_basis"], "{what}");
+        assert!(summary["window_vote"].is_string(), "{what}");
         assert_close(
             &comparable(summary.clone()),
             &comparable(diag["summary"].clone()),

@@ -167,8 +167,11 @@ pub fn library_window(r: &WindowReport<Estimate>) -> Value {
 }
 
 /// The summary line of `stream --library` (and `diagnose --library --json`'s `summary`):
-/// the running estimate with the size estimate of the verdict's class, the
-/// representative window's estimate, and all windows combined.
+/// `verdict`, the file-level answer ([`library_verdict`]: all windows combined where the
+/// library allows it) with its `basis`; the windows' vote (`window_vote`, its
+/// `confidence`, `vote_share`, `share_interval`, `classes`, and the size `quantities`
+/// of its class), which may differ from the verdict where single windows cannot tell
+/// the shapes apart; the representative window's estimate; all windows combined.
 pub fn library_summary(
     s: &StreamSummary<Estimate>,
     sample_rate_hz: f64,
@@ -185,7 +188,15 @@ pub fn library_summary(
         "window_samples": s.window_samples,
         "hop_samples": s.hop_samples,
         "unanalysed_tail_samples": s.unanalysed_tail_samples,
-        "verdict": r.class,
+        "verdict": library_verdict(s).map(|(e, _)| {
+            if no_signal_verdict(s) {
+                NO_SIGNAL
+            } else {
+                e.class()
+            }
+        }),
+        "basis": library_verdict(s).map(|(_, b)| b),
+        "window_vote": r.class,
         "confidence": r.confidence,
         "vote_share": r.vote_share,
         "share_interval": r.share_interval,
