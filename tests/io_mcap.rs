@@ -105,6 +105,24 @@ fn gaps_overlaps_and_rate_changes_are_warned() {
     assert!(w.contains("gap of 0.100000 s (100.0 samples)"), "{w}");
     assert!(w.contains("overlap of 0.050000 s"), "{w}");
     assert!(w.contains("from 1000 Hz to 2000 Hz"), "{w}");
+
+    // `--fs` overriding the file's rate: one warning saying so; the blocks' log times
+    // are still followed at the file's own rate (no gap at every block), and the gap
+    // and the overlap are still found.
+    let opts = ReadOptions {
+        sample_rate_hz: Some(2500.0),
+        ..Default::default()
+    };
+    let mut src = McapSource::new(&bytes[..], &opts, "mem").unwrap();
+    let r = collect(&mut src).unwrap();
+    assert_eq!(r.meta.sample_rate_hz, 2500.0);
+    let w = r.meta.warnings.join("\n");
+    assert_eq!(r.meta.warnings.len(), 4, "{w}");
+    assert!(w.contains("--fs 2500 Hz overrides"), "{w}");
+    assert!(
+        w.contains("gap of 0.100000 s") && w.contains("overlap of 0.050000 s"),
+        "{w}"
+    );
 }
 
 /// Byte ranges of the records of an MCAP file: (opcode, start, end).

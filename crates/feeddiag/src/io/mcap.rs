@@ -70,6 +70,9 @@ pub struct McapSource<R> {
     channel_hint: Option<String>,
     field: String,
     fs_override: Option<f64>,
+    /// The rate the file states (first message or metadata): its log times follow it,
+    /// whatever `--fs` says the samples are.
+    stated_rate: Option<f64>,
     channels: HashMap<u16, ::mcap::records::Channel>,
     chosen: Option<u16>,
     topic: String,
@@ -301,6 +304,7 @@ impl<R: Read> McapSource<R> {
             channel_hint: opts.channel.clone(),
             field: opts.field.clone().unwrap_or_else(|| DEFAULT_FIELD.into()),
             fs_override: opts.sample_rate_hz,
+            stated_rate: None,
             channels: HashMap::new(),
             chosen: None,
             topic: String::new(),
@@ -388,6 +392,7 @@ impl<R: Read> McapSource<R> {
             }
         }
         let stated = first.rate.or(num("sample_rate_hz"));
+        self.stated_rate = stated;
         if let (Some(fs), Some(r)) = (self.fs_override, stated) {
             if (fs - r).abs() > 1e-9 * r.abs() {
                 self.warnings.push(format!(
@@ -577,10 +582,16 @@ impl<R: Read> McapSource<R> {
         self.warned += 1;
     }
 
-    /// Check a block's timing against the previous one.
+    /// Check a block's timing against the previous one, at the file's own rate (a
+    /// `--fs` that overrides it changes what the samples are taken to be, not the log
+    /// times the file wrote).
     fn follow(&mut self, b: &Block) {
-        let rate = b.rate.filter(|_| self.fs_override.is_none());
-        let rate = rate.unwrap_or(self.prev.map_or(self.meta.sample_rate_hz, |p| p.2));
+        let rate = b.rate.unwrap_or(
+            self.prev
+                .map_or(self.stated_rate.unwrap_or(self.meta.sample_rate_hz), |p| {
+                    p.2
+                }),
+        );
         if let Some((t, n, prev_rate)) = self.prev {
             if (rate - prev_rate).abs() > 1e-9 * prev_rate.abs() {
                 self.warn(format!(
