@@ -155,8 +155,8 @@ pub fn run(a: &Args) -> Result<()> {
     if !(a.snr_db.is_finite() && (-40.0..=200.0).contains(&a.snr_db)) {
         bail!("--snr {}: expected a ratio in [-40, 200] dB", a.snr_db);
     }
-    let library = SignatureLibrary::load(&a.library)
-        .with_context(|| format!("library '{}'", a.library.display()))?;
+    // Its errors name the file.
+    let library = SignatureLibrary::load(&a.library).context("--library")?;
     if let Some(q) = &a.quantity {
         let lib = library.header().quantity.name();
         if q != lib {

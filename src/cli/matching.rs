@@ -109,8 +109,8 @@ pub(crate) fn library_diagnoser_tacholess(
     read_start: Option<ReadStart<'_>>,
 ) -> Result<(LibraryDiagnoser, SpeedSource)> {
     let lib_path = req.library;
-    let library = SignatureLibrary::load(lib_path)
-        .with_context(|| format!("--library '{}'", lib_path.display()))?;
+    // Its errors name the file.
+    let library = SignatureLibrary::load(lib_path).context("--library")?;
     let matcher = Matcher::new(&library)
         .map_err(|e| anyhow::anyhow!("--library '{}': {e}", lib_path.display()))?;
     let given = req.speed.shaft_hz()?;
