@@ -28,6 +28,30 @@ fn main() {
     if which != "healthy" {
         cases.push(("defect", Problem::liu2023(vec![Defect::liu2023_default()])));
     }
+    // Optional overrides of the operating point and the defect (environment):
+    // FREQ (Hz), FORCE (N), SPEED (rad/s), DEPTH (mm), SHAPE (rectangle|triangle|half-sine).
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    for (_, p) in cases.iter_mut() {
+        if let Some(v) = env("FREQ") {
+            p.operating.excitation_hz = v;
+        }
+        if let Some(v) = env("FORCE") {
+            p.operating.force_n = v;
+        }
+        if let Some(v) = env("SPEED") {
+            p.operating.motor_speed_rad_s = v;
+        }
+        for d in p.defects.iter_mut() {
+            if let Some(v) = env("DEPTH") {
+                d.depth_mm = v;
+            }
+            match std::env::var("SHAPE").as_deref() {
+                Ok("rectangle") => d.shape = feeddiag::defect::Shape::Rectangle,
+                Ok("triangle") => d.shape = feeddiag::defect::Shape::Triangle,
+                _ => {}
+            }
+        }
+    }
     for (name, p) in &cases {
         let spec = |m| SimulationSpec {
             settle_s: 0.0,

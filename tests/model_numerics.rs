@@ -306,34 +306,78 @@ fn etd4_is_fourth_order_on_the_healthy_case() {
     }
 }
 
-/// At rtol 3e-6 (with breakpoint restarts) the exponential method's global error in x is
-/// no worse than DOPRI5's at rtol 1e-6, healthy, with the default half-sine defect and
-/// with a rectangle, over 1 s from rest. Measured: 2.6e-6 / 5.2e-6 healthy, 2.2e-6 /
-/// 5.0e-6 with the default defect.
+/// The exponential method's tolerance at which its global error is no worse than
+/// DOPRI5's at rtol 1e-6 (with the step bounds of `solve/etd.rs`).
+const ETD_RTOL: f64 = 1e-5;
+
+/// ETD4 at [`ETD_RTOL`] against DOPRI5 at 1e-6: the global error in x (of max|x|, against
+/// DOPRI5 at 1e-12) of ETD4 is no worse, over `duration` s from rest at 10 kHz.
+fn etd_no_worse_than_dopri5(p: &Problem, duration: f64) {
+    let reference = run(p, &spec(dp(1e-12, true), 0.0, duration, 10_000.0));
+    let scale = max_abs(reference.x());
+    let e_dp = max_abs_diff(
+        run(p, &spec(dp(1e-6, true), 0.0, duration, 10_000.0)).x(),
+        reference.x(),
+    ) / scale;
+    let t = run(p, &spec(etd(ETD_RTOL), 0.0, duration, 10_000.0));
+    let e_etd = max_abs_diff(t.x(), reference.x()) / scale;
+    assert!(
+        e_etd <= e_dp,
+        "{:?}, {} rad/s, {} N at {} Hz: ETD4 {e_etd:e} vs DOPRI5 {e_dp:e} ({:?})",
+        p.defects.first().map(|d| (d.shape, d.depth_mm)),
+        p.operating.motor_speed_rad_s,
+        p.operating.force_n,
+        p.operating.excitation_hz,
+        t.stats
+    );
+    if !p.defects.is_empty() {
+        assert!(t.stats.breakpoint_restarts > 0);
+    }
+}
+
+fn operating(mut p: Problem, speed: f64, force: f64, hz: f64) -> Problem {
+    p.operating.motor_speed_rad_s = speed;
+    p.operating.force_n = force;
+    p.operating.excitation_hz = hz;
+    p
+}
+
+/// At rtol 1e-5 (with breakpoint restarts, and the step bounded by 0.4/ω of the forcing
+/// and 1.5/|λ| of the slowest mode) the exponential method's global error in x is no worse
+/// than DOPRI5's at rtol 1e-6, healthy, with the default half-sine defect and with a
+/// rectangle, over 1 s from rest. Measured: 2.6e-6 / 5.2e-6 healthy, 2.4e-6 / 5.0e-6 with
+/// the default defect (`cargo run --release --example solver_study -- 1 both 1e-5`).
 #[test]
-fn etd4_at_3e6_is_as_accurate_as_dopri5_at_1e6() {
+fn etd4_is_as_accurate_as_dopri5_at_1e6() {
     for p in [
         Problem::liu2023(vec![]),
         Problem::liu2023(vec![Defect::liu2023_default()]),
         rectangle(),
     ] {
-        let reference = run(&p, &spec(dp(1e-12, true), 0.0, 1.0, 10_000.0));
-        let scale = max_abs(reference.x());
-        let e_dp = max_abs_diff(
-            run(&p, &spec(dp(1e-6, true), 0.0, 1.0, 10_000.0)).x(),
-            reference.x(),
-        ) / scale;
-        let t = run(&p, &spec(etd(3e-6), 0.0, 1.0, 10_000.0));
-        let e_etd = max_abs_diff(t.x(), reference.x()) / scale;
-        assert!(
-            e_etd <= e_dp,
-            "{:?}: ETD4 {e_etd:e} vs DOPRI5 {e_dp:e} ({:?})",
-            p.defects.first().map(|d| d.shape),
-            t.stats
-        );
-        if !p.defects.is_empty() {
-            assert!(t.stats.breakpoint_restarts > 0);
-        }
+        etd_no_worse_than_dopri5(&p, 1.0);
+    }
+}
+
+/// The same comparison at other operating points, 0.5 s from rest. The first two were
+/// used while choosing the step bounds (a 5 µm half-sine forced with 120 N at 45 Hz:
+/// 1.6e-6 / 2.2e-6; a triangle at 30 rad/s forced at 300 Hz: 1.0e-6 / 3.6e-6); the last
+/// two were not (a rectangle at 50 rad/s, 30 N at 200 Hz: 1.8e-6 / 5.6e-6; healthy at
+/// 10 rad/s, 200 N at 80 Hz: 0.9e-6 / 1.6e-6).
+#[test]
+fn etd4_is_as_accurate_as_dopri5_elsewhere() {
+    let mut shallow = Defect::liu2023_default();
+    shallow.depth_mm = 0.005;
+    let mut tri = Defect::liu2023_default();
+    tri.shape = Shape::Triangle;
+    let mut rect = Defect::liu2023_default();
+    rect.shape = Shape::Rectangle;
+    for p in [
+        operating(Problem::liu2023(vec![shallow]), 16.0, 120.0, 45.0),
+        operating(Problem::liu2023(vec![tri]), 30.0, 50.0, 300.0),
+        operating(Problem::liu2023(vec![rect]), 50.0, 30.0, 200.0),
+        operating(Problem::liu2023(vec![]), 10.0, 200.0, 80.0),
+    ] {
+        etd_no_worse_than_dopri5(&p, 0.5);
     }
 }
 
@@ -343,7 +387,7 @@ fn etd4_at_3e6_is_as_accurate_as_dopri5_at_1e6() {
 fn etd4_velocity_matches_dopri5() {
     let p = Problem::liu2023(vec![Defect::liu2023_default()]);
     let reference = run(&p, &spec(dp(1e-12, true), 0.2, 0.3, 10_000.0));
-    let t = run(&p, &spec(etd(3e-6), 0.2, 0.3, 10_000.0));
+    let t = run(&p, &spec(etd(ETD_RTOL), 0.2, 0.3, 10_000.0));
     let v_ref = &reference.velocities[2];
     let rel = max_abs_diff(&t.velocities[2], v_ref) / max_abs(v_ref);
     assert!(rel < 1e-4, "velocity error {rel:e}");

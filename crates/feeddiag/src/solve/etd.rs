@@ -44,6 +44,22 @@ const KEEP_BELOW: f64 = 1.25;
 /// Below this |hλ| the dense output switches to the φ-functions (the polynomial
 /// particular solution cancels there).
 const SMALL_Z: f64 = 0.2;
+/// Largest ω·h of an adaptive step under a harmonic forcing of ω rad/s. The rest g carries
+/// the forcing's harmonics (the contact nonlinearity squares the response: 2ω and more),
+/// which the quadrature's quadratic through three nodes per step follows only while they
+/// are resolved; beyond that the O(h³) estimate no longer tracks the error (measured on
+/// the default case: at rtol 1e-5 without this bound, steps of ~0.85 ms and 10 times
+/// DOPRI5's global error; with it, see `tests/model_numerics.rs`).
+const MAX_OMEGA_H: f64 = 0.4;
+/// Largest |λ|·h of an adaptive step for the slowest mode λ of the linear part: g carries
+/// the modes' ringing too (products of modal responses), and is resolved likewise. The two
+/// bounds and the tolerance of `tests/model_numerics.rs` were chosen on the default case
+/// (healthy and with the default defect), a 5 µm defect forced at 45 Hz and a triangle at
+/// 30 rad/s forced at 300 Hz, and checked on two operating points not used to choose them.
+const MAX_LAMBDA_H: f64 = 1.5;
+/// The remainder's contribution over a step, as a fraction of the tolerance, below which
+/// the two bounds above are lifted (a linear system, whose remainder is round-off).
+const REMAINDER_NEGLIGIBLE: f64 = 1e-3;
 
 /// How the exponential integrator steps.
 #[derive(Debug, Clone, Copy)]
@@ -88,6 +104,8 @@ pub(super) fn phi123_for_tests(z: C64) -> (C64, C64, C64, C64) {
 /// Step coefficients of one mode for one h.
 #[derive(Debug, Clone, Copy, Default)]
 struct Coef {
+    /// h·φ₁(z): the weight of the remainder's first-order contribution over the step.
+    b0: C64,
     e_half: C64,
     e_full: C64,
     /// (h/2)·φ₁(z/2).
@@ -106,6 +124,7 @@ impl Coef {
         let (eh, p1h, _, _) = phi123(z * 0.5);
         let (e, p1, p2, p3) = phi123(z);
         Coef {
+            b0: p1 * h,
             e_half: eh,
             e_full: e,
             q: p1h * (0.5 * h),
@@ -156,8 +175,6 @@ fn ladder(h: f64) -> (i32, f64) {
 /// The linear part in use: its modal basis and the harmonic forcing in its modes.
 struct Linear<const N: usize> {
     basis: ModalBasis<N>,
-    /// l_k·b.
-    beta: [C64; N],
     /// The modal particular solution of the harmonic forcing is
     /// α_k·e^{iψ} + γ_k·e^{−iψ}, ψ = ωt + φ.
     alpha: [C64; N],
@@ -172,12 +189,19 @@ struct Linear<const N: usize> {
     inv_lambda: [C64; N],
     /// e^{iω/fs}: the forcing's rotation over one sample interval.
     rot_sample: C64,
+    /// The harmonic particular solution in physical coordinates:
+    /// y_p = `part_cos`·cos ψ + `part_sin`·sin ψ.
+    part_cos: [f64; N],
+    part_sin: [f64; N],
+    /// iω·α_k and iω·γ_k: the particular solution's derivative is
+    /// iω·α_k·e^{iψ} − iω·γ_k·e^{−iψ} = λ_k·w_p + β_k·sin ψ.
+    d_alpha: [C64; N],
+    d_gamma: [C64; N],
 }
 
 impl<const N: usize> Linear<N> {
     fn new(basis: ModalBasis<N>, harmonic: Option<&Harmonic<N>>, rate_hz: f64) -> Option<Self> {
         let zero = C64::new(0.0, 0.0);
-        let mut beta = [zero; N];
         let mut alpha = [zero; N];
         let mut gamma = [zero; N];
         let (omega, phase) = harmonic.map_or((0.0, 0.0), |h| (h.omega_rad_s, h.phase_rad));
@@ -191,7 +215,6 @@ impl<const N: usize> Linear<N> {
                 for i in 0..N {
                     s += basis.left[k][i] * hm.amplitude[i];
                 }
-                beta[k] = s;
                 let two_i = C64::new(0.0, 2.0);
                 let iw = C64::new(0.0, omega);
                 alpha[k] = s / (two_i * (iw - lam));
@@ -208,9 +231,27 @@ impl<const N: usize> Linear<N> {
         {
             return None;
         }
+        let (mut part_cos, mut part_sin) = ([0.0; N], [0.0; N]);
+        let (mut d_alpha, mut d_gamma) = ([zero; N], [zero; N]);
+        let iw = C64::new(0.0, omega);
+        for k in 0..basis.m {
+            let c = alpha[k] + gamma[k];
+            let d = (alpha[k] - gamma[k]) * C64::new(0.0, 1.0);
+            let wk = basis.weight[k];
+            for i in 0..N {
+                let r = basis.right[k][i];
+                part_cos[i] += wk * (r * c).re;
+                part_sin[i] += wk * (r * d).re;
+            }
+            d_alpha[k] = iw * alpha[k];
+            d_gamma[k] = iw * gamma[k];
+        }
         Some(Linear {
+            part_cos,
+            part_sin,
+            d_alpha,
+            d_gamma,
             basis,
-            beta,
             alpha,
             gamma,
             omega,
@@ -222,11 +263,26 @@ impl<const N: usize> Linear<N> {
         })
     }
 
+    /// The largest adaptive step on this linear part when the remainder matters, at most
+    /// `h_max` (MAX_LAMBDA_H, and `h_resolve` of the forcing, MAX_OMEGA_H).
+    #[inline]
+    fn h_cap(&self, h_max: f64, h_resolve: f64) -> f64 {
+        h_max.min(MAX_LAMBDA_H / self.lambda_min).min(h_resolve)
+    }
+
     /// e^{iψ(t)}.
     #[inline]
     fn rotor(&self, t: f64) -> C64 {
         let (s, c) = (self.omega * t + self.phase).sin_cos();
         C64::new(c, s)
+    }
+
+    /// Add the harmonic particular solution at rotor `e` to the physical state `y`.
+    #[inline]
+    fn add_particular(&self, e: C64, y: &mut [f64; N]) {
+        for i in 0..N {
+            y[i] += self.part_cos[i] * e.re + self.part_sin[i] * e.im;
+        }
     }
 
     /// The harmonic particular solution at rotor `e` into `wp`.
@@ -254,23 +310,23 @@ fn stage<const N: usize, S: OdeSystem<N> + ?Sized>(
     y: &mut [f64; N],
     stats: &mut SolverStats,
 ) {
-    let mut w = [C64::new(0.0, 0.0); N];
-    lin.particular(e, &mut w);
-    for k in 0..lin.basis.m {
-        w[k] += u[k];
-    }
-    lin.basis.reconstruct(&w, y);
+    lin.basis.reconstruct(u, y);
+    lin.add_particular(e, y);
     let mut f = [0.0; N];
     sys.rhs(t, y, &mut f, piece);
     stats.rhs_evaluations += 1;
-    let s = e.im;
+    let ec = e.conj();
     for k in 0..lin.basis.m {
         let l = &lin.basis.left[k];
-        let mut acc = C64::new(0.0, 0.0);
+        let (mut re, mut im) = (0.0, 0.0);
         for i in 0..N {
-            acc += l[i] * f[i];
+            re += l[i].re * f[i];
+            im += l[i].im * f[i];
         }
-        n_out[k] = acc - lin.basis.lambda[k] * w[k] - lin.beta[k] * s;
+        // λ·(u + w_p) + β·sin ψ = λ·u + w_p'.
+        n_out[k] = C64::new(re, im)
+            - lin.basis.lambda[k] * u[k]
+            - (lin.d_alpha[k] * e - lin.d_gamma[k] * ec);
     }
 }
 
@@ -303,6 +359,13 @@ where
         sys.next_breakpoint(t)
     } else {
         f64::INFINITY
+    };
+    // Under a harmonic forcing the adaptive step resolves it (MAX_OMEGA_H).
+    let h_resolve = match harmonic {
+        Some(hm) if hm.omega_rad_s > 0.0 && hm.amplitude.iter().any(|a| *a != 0.0) => {
+            MAX_OMEGA_H / hm.omega_rad_s
+        }
+        _ => f64::INFINITY,
     };
     let h_max = opts.max_step_s.min(t_end - t0).max(f64::MIN_POSITIVE);
     let zero = C64::new(0.0, 0.0);
@@ -351,7 +414,9 @@ where
 
     let mut h = match stepping {
         Stepping::Fixed { step_s } => step_s,
-        Stepping::Adaptive { .. } => ladder((0.01 / lin.lambda_min).min(h_max)).1,
+        Stepping::Adaptive { .. } => {
+            ladder((0.01 / lin.lambda_min).min(lin.h_cap(h_max, h_resolve))).1
+        }
     };
     let (atol, rtol) = match stepping {
         Stepping::Adaptive { rtol } => (opts.atol, rtol),
@@ -359,7 +424,9 @@ where
     };
     let mut cache: Vec<(i32, StepCoef<N>)> = Vec::with_capacity(32);
     let mut exact: Option<StepCoef<N>> = None;
-    let mut rot_t = C64::new(1.0, 0.0);
+    // e^{iψ(t)}, carried from step to step by the step's rotation and formed afresh with
+    // each linear part (every `relinearize_s` at most), which bounds its round-off.
+    let mut rot_t = lin.rotor(t);
     let mut carry = Carry::<N> {
         rot: None,
         ez: None,
@@ -402,7 +469,6 @@ where
         }
         let t_new = if to_target { target } else { t + step };
         if !nu_fresh {
-            rot_t = lin.rotor(t);
             stage(
                 sys,
                 &lin,
@@ -459,6 +525,7 @@ where
         stage(
             sys, &lin, t_new, rot_end, &uc, p_end, &mut nc, &mut yc, &mut stats,
         );
+        let mut h_next_max = h_max;
         let mut errm = [zero; N];
         let mut errb = [zero; N];
         for kk in 0..m {
@@ -484,12 +551,27 @@ where
                 let (mut ep, mut eb) = ([0.0; N], [0.0; N]);
                 lin.basis.reconstruct(&errm, &mut ep);
                 lin.basis.reconstruct(&errb, &mut eb);
-                let (mut e1, mut e2) = (0.0, 0.0);
+                // The step bounds of MAX_LAMBDA_H and MAX_OMEGA_H hold unless the
+                // remainder's contribution over the step, h·φ₁(hλ)·N_u, is below
+                // REMAINDER_NEGLIGIBLE of the tolerance (a linear system needs none).
+                let mut g0 = [zero; N];
+                for kk in 0..m {
+                    g0[kk] = coef[kk].b0 * nu[kk];
+                }
+                let mut eg = [0.0; N];
+                lin.basis.reconstruct(&g0, &mut eg);
+                let (mut e1, mut e2, mut e3) = (0.0, 0.0, 0.0);
                 for i in 0..N {
                     let sc = atol[i] + rtol * y[i].abs().max(yc[i].abs());
                     e1 += (ep[i] / sc) * (ep[i] / sc);
                     e2 += (eb[i] / sc) * (eb[i] / sc);
+                    e3 += (eg[i] / sc) * (eg[i] / sc);
                 }
+                h_next_max = if e3 > REMAINDER_NEGLIGIBLE * REMAINDER_NEGLIGIBLE * N as f64 {
+                    lin.h_cap(h_max, h_resolve)
+                } else {
+                    h_max
+                };
                 (e1.max(e2) / N as f64).sqrt()
             }
         };
@@ -523,6 +605,7 @@ where
         }
         t = t_new;
         u = un;
+        rot_t = rot_end;
         nu_fresh = false;
         if k >= sampling.count {
             let mut w = [zero; N];
@@ -537,7 +620,7 @@ where
         if let Stepping::Adaptive { .. } = stepping {
             let fac = (SAFETY * accept_err.max(1e-10).cbrt().recip()).clamp(1.0, FAC_MAX);
             let new = if !last_rejected && fac >= KEEP_BELOW {
-                ladder((step * fac).min(h_max)).1
+                ladder((step * fac).min(h_next_max)).1
             } else {
                 step
             };
@@ -561,6 +644,7 @@ where
             lin = linearise(t, next_bp, Some(&lin.basis), &mut stats)?;
             relin_at = t + relinearize_s;
             to_modal(&lin, t, &y, &mut u);
+            rot_t = lin.rotor(t);
             cache.clear();
             exact = None;
             carry = Carry {
@@ -662,12 +746,8 @@ fn dense_samples<const N: usize, F: FnMut(usize, f64, &[f64; N])>(
                 w[kk] = ez[kk] * hom[kk] + p0[kk] + (p1[kk] + p2[kk] * s) * s;
             }
         }
-        let mut wp = [zero; N];
-        lin.particular(rot, &mut wp);
-        for kk in 0..m {
-            wp[kk] += w[kk];
-        }
-        lin.basis.reconstruct(&wp, &mut y);
+        lin.basis.reconstruct(&w, &mut y);
+        lin.add_particular(rot, &mut y);
         sink(*k, ts, &y);
         *k += 1;
         first_sample = false;

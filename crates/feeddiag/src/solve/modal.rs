@@ -30,6 +30,10 @@ pub struct ModalBasis<const N: usize> {
     pub(crate) left: [[C64; N]; N],
     /// 2 for a complex mode standing for its conjugate pair, 1 for a real mode.
     pub(crate) weight: [f64; N],
+    /// weightₖ·Re rₖ and weightₖ·Im rₖ, so that [`ModalBasis::reconstruct`] is real
+    /// multiply–adds only.
+    right_w_re: [[f64; N]; N],
+    right_w_im: [[f64; N]; N],
 }
 
 impl<const N: usize> ModalBasis<N> {
@@ -107,6 +111,8 @@ impl<const N: usize> ModalBasis<N> {
             right: [[C64::new(0.0, 0.0); N]; N],
             left: [[C64::new(0.0, 0.0); N]; N],
             weight: [0.0; N],
+            right_w_re: [[0.0; N]; N],
+            right_w_im: [[0.0; N]; N],
         };
         let mut dof = 0;
         for (slot, &k) in keep.iter().enumerate() {
@@ -144,7 +150,19 @@ impl<const N: usize> ModalBasis<N> {
         if dof != N {
             return Err(ModalError::NotDiagonalisable);
         }
+        basis.weigh();
         Ok(basis)
+    }
+
+    /// Fill the weighted real and imaginary parts of the right vectors.
+    fn weigh(&mut self) {
+        for k in 0..N {
+            let w = if k < self.m { self.weight[k] } else { 0.0 };
+            for i in 0..N {
+                self.right_w_re[k][i] = w * self.right[k][i].re;
+                self.right_w_im[k][i] = w * self.right[k][i].im;
+            }
+        }
     }
 
     /// The basis of `a`, a small change of the matrix this basis decomposes (a stiffness
@@ -255,6 +273,7 @@ impl<const N: usize> ModalBasis<N> {
                 out.left[k] = vinv[c];
             }
         }
+        out.weigh();
         Ok(out)
     }
 
@@ -276,10 +295,10 @@ impl<const N: usize> ModalBasis<N> {
     pub(crate) fn reconstruct(&self, w: &[C64; N], y: &mut [f64; N]) {
         *y = [0.0; N];
         for k in 0..self.m {
-            let (wr, wi) = (self.weight[k] * w[k].re, self.weight[k] * w[k].im);
-            let r = &self.right[k];
+            let (wr, wi) = (w[k].re, w[k].im);
+            let (rr, ri) = (&self.right_w_re[k], &self.right_w_im[k]);
             for i in 0..N {
-                y[i] += r[i].re * wr - r[i].im * wi;
+                y[i] += rr[i] * wr - ri[i] * wi;
             }
         }
     }
