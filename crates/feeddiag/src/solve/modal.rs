@@ -291,7 +291,7 @@ impl<const N: usize> ModalBasis<N> {
     }
 
     /// y = Σ weightₖ·Re(rₖ·wₖ).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn reconstruct(&self, w: &[C64; N], y: &mut [f64; N]) {
         *y = [0.0; N];
         for k in 0..self.m {
