@@ -373,20 +373,35 @@ impl FeedSystem {
     }
 }
 
-impl OdeSystem<6> for FeedSystem {
+impl FeedSystem {
+    /// The right-hand side of Eq 29 with the excitation force `f`, N.
     #[inline]
-    fn rhs(&self, t: f64, y: &[f64; 6], dy: &mut [f64; 6], piece_time: f64) {
+    fn rhs_with(&self, t: f64, y: &[f64; 6], dy: &mut [f64; 6], piece_time: f64, f: f64) {
         let [q1, q2, q3, v1, v2, v3] = *y;
         let fb = self.bearing_force(q1, t, piece_time);
         let fnut = self.nut_force(q3 - q2);
         let fs = self.screw_stiffness(t) * (q2 - q1);
-        let f = self.excitation(t);
         dy[0] = v1;
         dy[1] = v2;
         dy[2] = v3;
         dy[3] = (-self.c_s * (v1 - v2) - self.c_b * v1 - fb + fs) * self.inv_m[0];
         dy[4] = (-self.c_s * (v2 - v1) - self.c_n * (v2 - v3) - fs + fnut) * self.inv_m[1];
         dy[5] = (-self.c_n * (v3 - v2) - fnut + f) * self.inv_m[2];
+    }
+}
+
+impl OdeSystem<6> for FeedSystem {
+    #[inline]
+    fn rhs(&self, t: f64, y: &[f64; 6], dy: &mut [f64; 6], piece_time: f64) {
+        self.rhs_with(t, y, dy, piece_time, self.excitation(t));
+    }
+
+    /// Eq 29 without the excitation F0·sin(2πft + φ) (the exponential integrator
+    /// integrates it exactly): no sine to evaluate.
+    #[inline]
+    fn rhs_unforced(&self, t: f64, y: &[f64; 6], dy: &mut [f64; 6], piece_time: f64) -> bool {
+        self.rhs_with(t, y, dy, piece_time, 0.0);
+        true
     }
 
     /// The Jacobian at the preloaded equilibrium (y = 0) with K_s(t) and the balls in the

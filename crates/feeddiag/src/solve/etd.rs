@@ -197,6 +197,9 @@ struct Linear<const N: usize> {
     /// iω·α_k·e^{iψ} − iω·γ_k·e^{−iψ} = λ_k·w_p + β_k·sin ψ.
     d_alpha: [C64; N],
     d_gamma: [C64; N],
+    /// λ_k·α_k and λ_k·γ_k, for a right-hand side without the forcing.
+    l_alpha: [C64; N],
+    l_gamma: [C64; N],
 }
 
 impl<const N: usize> Linear<N> {
@@ -233,6 +236,7 @@ impl<const N: usize> Linear<N> {
         }
         let (mut part_cos, mut part_sin) = ([0.0; N], [0.0; N]);
         let (mut d_alpha, mut d_gamma) = ([zero; N], [zero; N]);
+        let (mut l_alpha, mut l_gamma) = ([zero; N], [zero; N]);
         let iw = C64::new(0.0, omega);
         for k in 0..basis.m {
             let c = alpha[k] + gamma[k];
@@ -245,12 +249,16 @@ impl<const N: usize> Linear<N> {
             }
             d_alpha[k] = iw * alpha[k];
             d_gamma[k] = iw * gamma[k];
+            l_alpha[k] = basis.lambda[k] * alpha[k];
+            l_gamma[k] = basis.lambda[k] * gamma[k];
         }
         Some(Linear {
             part_cos,
             part_sin,
             d_alpha,
             d_gamma,
+            l_alpha,
+            l_gamma,
             basis,
             alpha,
             gamma,
@@ -313,7 +321,7 @@ fn stage<const N: usize, S: OdeSystem<N> + ?Sized>(
     lin.basis.reconstruct(u, y);
     lin.add_particular(e, y);
     let mut f = [0.0; N];
-    sys.rhs(t, y, &mut f, piece);
+    let unforced = sys.rhs_unforced(t, y, &mut f, piece);
     stats.rhs_evaluations += 1;
     let ec = e.conj();
     for k in 0..lin.basis.m {
@@ -323,10 +331,14 @@ fn stage<const N: usize, S: OdeSystem<N> + ?Sized>(
             re += l[i].re * f[i];
             im += l[i].im * f[i];
         }
-        // λ·(u + w_p) + β·sin ψ = λ·u + w_p'.
-        n_out[k] = C64::new(re, im)
-            - lin.basis.lambda[k] * u[k]
-            - (lin.d_alpha[k] * e - lin.d_gamma[k] * ec);
+        // With the forcing in f: N = l·f − λ·(u + w_p) − β·sin ψ, and
+        // λ·w_p + β·sin ψ = w_p'. Without it: N = l·f − λ·(u + w_p).
+        let wp_term = if unforced {
+            lin.l_alpha[k] * e + lin.l_gamma[k] * ec
+        } else {
+            lin.d_alpha[k] * e - lin.d_gamma[k] * ec
+        };
+        n_out[k] = C64::new(re, im) - lin.basis.lambda[k] * u[k] - wp_term;
     }
 }
 

@@ -123,6 +123,15 @@ pub trait OdeSystem<const N: usize> {
     fn harmonic_forcing(&self) -> Option<Harmonic<N>> {
         None
     }
+
+    /// f(t, y) less the harmonic forcing of [`OdeSystem::harmonic_forcing`] into `dy`,
+    /// returning `true`, for a system that can leave the forcing out more cheaply than
+    /// evaluate it (the exponential integrator integrates it exactly and needs only the
+    /// rest). The default evaluates the whole f and returns `false`.
+    fn rhs_unforced(&self, t: f64, y: &[f64; N], dy: &mut [f64; N], piece_time: f64) -> bool {
+        self.rhs(t, y, dy, piece_time);
+        false
+    }
 }
 
 /// Which integrator to use.
