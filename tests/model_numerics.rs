@@ -307,8 +307,10 @@ fn etd4_is_fourth_order_on_the_healthy_case() {
 }
 
 /// The exponential method's tolerance at which its global error is no worse than
-/// DOPRI5's at rtol 1e-6 (with the step bounds of `solve/etd.rs`).
-const ETD_RTOL: f64 = 1e-5;
+/// DOPRI5's at rtol 1e-6 (with the step bounds of `solve/etd.rs`). Not 1e-5: the
+/// rectangle at 50 rad/s below has an error cliff between 1.1e-5 (2.3e-6) and 1.2e-5
+/// (1.2e-5, twice DOPRI5's), so the tolerance keeps a margin of 1.7 from it.
+const ETD_RTOL: f64 = 7e-6;
 
 /// ETD4 at [`ETD_RTOL`] against DOPRI5 at 1e-6: the global error in x (of max|x|, against
 /// DOPRI5 at 1e-12) of ETD4 is no worse, over `duration` s from rest at 10 kHz.
@@ -342,11 +344,12 @@ fn operating(mut p: Problem, speed: f64, force: f64, hz: f64) -> Problem {
     p
 }
 
-/// At rtol 1e-5 (with breakpoint restarts, and the step bounded by 0.4/ω of the forcing
+/// At rtol 7e-6 (with breakpoint restarts, and the step bounded by 0.4/ω of the forcing
 /// and 1.5/|λ| of the slowest mode) the exponential method's global error in x is no worse
 /// than DOPRI5's at rtol 1e-6, healthy, with the default half-sine defect and with a
-/// rectangle, over 1 s from rest. Measured: 2.6e-6 / 5.2e-6 healthy, 2.4e-6 / 5.0e-6 with
-/// the default defect (`cargo run --release --example solver_study -- 1 both 1e-5`).
+/// rectangle, over 1 s from rest. Measured: 2.3e-6 / 5.2e-6 healthy, 2.0e-6 / 5.0e-6 with
+/// the default defect, 2.0e-6 with the rectangle
+/// (`cargo run --release --example solver_study -- 1 both 7e-6`).
 #[test]
 fn etd4_is_as_accurate_as_dopri5_at_1e6() {
     for p in [
@@ -360,9 +363,10 @@ fn etd4_is_as_accurate_as_dopri5_at_1e6() {
 
 /// The same comparison at other operating points, 0.5 s from rest. The first two were
 /// used while choosing the step bounds (a 5 µm half-sine forced with 120 N at 45 Hz:
-/// 1.6e-6 / 2.2e-6; a triangle at 30 rad/s forced at 300 Hz: 1.0e-6 / 3.6e-6); the last
-/// two were not (a rectangle at 50 rad/s, 30 N at 200 Hz: 1.8e-6 / 5.6e-6; healthy at
-/// 10 rad/s, 200 N at 80 Hz: 0.9e-6 / 1.6e-6).
+/// 1.2e-6 / 2.2e-6; a triangle at 30 rad/s forced at 300 Hz: 1.1e-6 / 3.6e-6); the last
+/// two were not (a rectangle at 50 rad/s, 30 N at 200 Hz: 0.95e-6 / 5.6e-6; healthy at
+/// 10 rad/s, 200 N at 80 Hz: 0.4e-6 / 1.6e-6), but the first of them then set the
+/// tolerance (see [`ETD_RTOL`]).
 #[test]
 fn etd4_is_as_accurate_as_dopri5_elsewhere() {
     let mut shallow = Defect::liu2023_default();
