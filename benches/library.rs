@@ -63,7 +63,7 @@ fn bench(c: &mut Criterion) {
     }
     // The same rectangle point with the exponential integrator (`method = "etd4"`).
     if let Ok(spec_etd) = GridSpec::from_toml_str(
-        &GRID.replace("rtol = 1e-6", "rtol = 3e-6\nmethod = \"etd4\""),
+        &GRID.replace("rtol = 1e-6", "rtol = 7e-6\nmethod = \"etd4\""),
         "bench",
     ) {
         if let Ok(grid_etd) = Grid::new(spec_etd, Machine::liu2023()) {

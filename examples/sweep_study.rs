@@ -11,7 +11,7 @@ fn main() {
     let rt: f64 = std::env::args()
         .nth(1)
         .map(|s| s.parse().unwrap())
-        .unwrap_or(3e-6);
+        .unwrap_or(7e-6);
     let mut d = Defect::liu2023_default();
     d.shape = Shape::Rectangle;
     d.depth_mm = 0.01;

@@ -18,6 +18,10 @@
 //!   the rest g has a kink (a ball losing contact).
 //! - Step sizes lie on a ladder of quarter octaves, so the per-mode coefficients are
 //!   computed once per step size and linear part, not at every step.
+//! - The adaptive step is at most 0.4/ω of the harmonic forcing and 1.5/|λ| of the
+//!   slowest mode (`MAX_OMEGA_H`, `MAX_LAMBDA_H`) unless the remainder is negligible: the
+//!   O(h³) estimate samples g at three times per step and misses harmonics of g that the
+//!   step does not resolve.
 //! - The step is kept when the controller asks for less than 25 % more.
 //! - Restarts at breakpoints as DOPRI5 does; the linear part is re-evaluated at each
 //!   breakpoint (it may depend on the smooth piece) and every `relinearize_s` of time (it

@@ -22,39 +22,55 @@
 //!
 //! One simulated second from rest, sampled at 10 kHz, error = max |x − x_ref| / max|x_ref|
 //! against DOPRI5 at rtol 1e-12 (`cargo run --release --example solver_study -- 1 both
-//! -5e-4,3e-6`; times on one core of the shared 2-core machine in the same run, so compare
-//! the ratios):
+//! -5e-4,7e-6`); instructions by `valgrind --tool=callgrind
+//! --toggle-collect='feeddiag::solve::integrate*' feeddiag simulate --shape none|half-sine
+//! --settle 0 --duration 1 --method dopri5 --rtol 1e-6` (or `--method etd4 --rtol 7e-6`),
+//! repeatable on the shared machine; "before" rows are the ETD4 of main at b1fa436:
 //!
-//! | case | method | global error | RHS | linear parts | steps (rejected) | time | instructions |
-//! |---|---|---|---|---|---|---|---|
-//! | healthy | DOPRI5 rtol 1e-6 | 5.2e-6 | 89 120 | — | 13 892 (961) | 4.7 ms | 41.4 M |
-//! | healthy | ETD4 rtol 3e-6 | 2.6e-6 | 12 718 | 50 | 2 704 (634) | 2.1 ms | 24.9 M |
-//! | healthy | ETD4 fixed 0.5 ms | 3.3e-6 | 8 000 | 50 | 2 000 (0) | 1.4 ms | |
-//! | default defect | DOPRI5 rtol 1e-6 | 5.0e-6 | 118 120 | — | 17 797 (1 880) | 7.5 ms | 81.6 M |
-//! | default defect | ETD4 rtol 3e-6 | 2.2e-6 | 34 080 | 84 | 6 981 (2 052) | 6.2 ms | 65.2 M |
-//! | default defect | ETD4 fixed 0.5 ms | 6.4e-2 | 8 080 | 84 | 2 020 (0) | 1.5 ms | |
+//! | case | method | global error | RHS | linear parts | steps (rejected) | instructions |
+//! |---|---|---|---|---|---|---|
+//! | healthy | DOPRI5 rtol 1e-6 | 5.2e-6 | 89 120 | — | 13 892 (961) | 42.1 M |
+//! | healthy | ETD4 rtol 3e-6, before | 2.6e-6 | 12 718 | 50 | 2 704 (634) | 24.9 M |
+//! | healthy | ETD4 rtol 7e-6 | 2.3e-6 | 8 662 | 50 | 2 116 (66) | 13.6 M |
+//! | healthy | ETD4 fixed 0.5 ms | 3.3e-6 | 8 000 | 50 | 2 000 (0) | |
+//! | default defect | DOPRI5 rtol 1e-6 | 5.0e-6 | 118 120 | — | 17 797 (1 880) | 82.7 M |
+//! | default defect | ETD4 rtol 3e-6, before | 2.2e-6 | 34 080 | 84 | 6 981 (2 052) | 65.2 M |
+//! | default defect | ETD4 rtol 7e-6 | 2.0e-6 | 22 065 | 84 | 4 710 (1 075) | 36.4 M |
+//! | default defect | ETD4 fixed 0.5 ms | 6.4e-2 | 8 080 | 84 | 2 020 (0) | |
 //!
-//! (Instructions: `valgrind --tool=callgrind --toggle-collect='feeddiag::solve::integrate*'
-//! feeddiag simulate --shape none|half-sine --settle 0 --duration 1 --method dopri5 --rtol
-//! 1e-6` or `--method etd4 --rtol 3e-6`.) The global error of ETD4 against its tolerance:
-//! 4.2e-7, 2.6e-6, 3.8e-6, 1.9e-5 healthy and 5.7e-7, 2.2e-6, 6.0e-6, 2.6e-5 with the
-//! default defect at rtol 2e-6, 3e-6, 4e-6, 6e-6.
+//! What changed from "before" (`etd.rs`): the adaptive step is bounded by 0.4/ω of the
+//! harmonic forcing and 1.5/|λ| of the slowest mode, unless the remainder's contribution
+//! over a step is below 1e-3 of the tolerance (a linear system): without these bounds the
+//! O(h³) error estimate, which aliases the remainder's unresolved harmonics, let the step
+//! grow to ~0.85 ms at rtol 1e-5 with ten times DOPRI5's global error; with them the
+//! tolerance that matches DOPRI5's global error rose from 3e-6 to 7e-6 (rather than 1e-5:
+//! a rectangle at 50 rad/s has an error cliff between 1.1e-5 and 1.2e-5, see
+//! `tests/model_numerics.rs`), and far fewer steps are rejected. Per step: the forcing's
+//! rotor by recurrence, the harmonic particular solution in physical coordinates, the
+//! feed system's right-hand side without its excitation ([`OdeSystem::rhs_unforced`], no
+//! sine per stage), and the fresh propagators kept out of line (inlined, the compiler
+//! evaluated their 12 450 complex exponentials per simulated second speculatively).
+//! Criterion (`cargo bench --bench simulate -- simulate_1s`, one core, load 6–7 on the
+//! 2-core machine): defect DOPRI5 17.8 / ETD4 8.8 ms, healthy 13.2 / 2.7 ms in one run.
 //!
-//! ETD4 needs 5–7 times fewer right-hand sides than DOPRI5 at a smaller global error,
-//! and is 1.2–2.3 times faster in time (1.25–1.7 times fewer instructions): each of its
-//! stages also projects onto the modes and back (~3× the cost of the 25 ns right-hand
-//! side), and the defect case spends ~70 steps of about 1 µs at each ball's loss and
-//! recovery of contact (the force's (δ − H)^1.5 kink, which no breakpoint announces). Fixed steps of 0.5 ms are
-//! accurate on the healthy case (order 4: 5.2e-5, 3.3e-6, 2.2e-7 at 1, 0.5, 0.25 ms,
-//! `tests/model_numerics.rs`) but not across the ball's unloading at a defect edge, which
-//! the error control resolves with steps down to ~1 µs. Its error estimate (against the
-//! exponential trapezoid on the same stages) is O(h³) and pessimistic, so the adaptive
-//! method takes smaller steps than the fixed-step study shows to be needed, with 25–30 %
-//! rejected. On the library's resonance sweeps (strongly nonlinear near the first mode,
-//! where the bearing rows lose contact, and many short integrations) it was 2–3 times
-//! *slower* than DOPRI5. DOPRI5 therefore stays the default for `simulate`, sweeps and
-//! library builds; `--method etd4` and a grid's `[simulation] method = "etd4"` select the
-//! exponential method.
+//! ETD4 needs 5–10 times fewer right-hand sides than DOPRI5 at a smaller global error,
+//! and 2.3–3.1 times fewer instructions: each of its stages also projects onto the modes
+//! and back, and the defect case spends many steps of about 1 µs at each ball's loss and
+//! recovery of contact (the force's (δ − H)^1.5 kink, which no breakpoint announces).
+//! Fixed steps of 0.5 ms are accurate on the healthy case (order 4: 5.2e-5, 3.3e-6,
+//! 2.2e-7 at 1, 0.5, 0.25 ms, `tests/model_numerics.rs`) but not across the ball's
+//! unloading at a defect edge, which the error control resolves with steps down to ~1 µs.
+//! Its error estimate (against the exponential trapezoid on the same stages) is O(h³);
+//! estimates of O(h⁴) and O(h⁵) tried on this branch (the disagreement of the last stage
+//! with the first stage of the next step; Simpson's error from a fourth divided difference
+//! over this step's and the previous step's stages) were blind to the unresolved
+//! harmonics and gave 100–300 times DOPRI5's error. On the library's resonance sweeps
+//! (strongly nonlinear near the first mode, where the bearing rows lose contact, and many
+//! short integrations) it is still slower than DOPRI5 (`cargo run --release --example
+//! sweep_study`: 287 against 205 ms healthy, 277 against 219 ms with the rectangle, in one
+//! run, with 13–22 % fewer right-hand sides). DOPRI5 therefore stays the default for
+//! `simulate`, sweeps and library builds; `--method etd4` and a grid's `[simulation]
+//! method = "etd4"` select the exponential method.
 //!
 //! The solver returns its [`SolverStats`] with the final state, on success and on failure.
 //!
