@@ -46,6 +46,27 @@ fn median(v: &mut [f64]) -> Option<f64> {
     Some(*m)
 }
 
+/// A line component's noise variance `σ_c²` at `f_hz` from the local floor
+/// ([`local_floor`] over `2 ln 2`), where it stands above 1.5 × `global` (the variance
+/// from the whole band's median): coloured noise there. `None` where it does not (the
+/// global estimate, over far more bins, is then the better one) or where no floor is
+/// found.
+#[allow(clippy::too_many_arguments)]
+pub fn coloured_variance(
+    p: &[f64],
+    df: f64,
+    f_hz: f64,
+    exclude: &[f64],
+    first: usize,
+    last: usize,
+    scratch: &mut Vec<f64>,
+    global: f64,
+) -> Option<f64> {
+    let l =
+        local_floor(p, df, f_hz, exclude, first, last, scratch)? / (2.0 * std::f64::consts::LN_2);
+    (l > 1.5 * global).then_some(l)
+}
+
 /// The local floor of `p` (bin powers, spacing `df`) at `f_hz`: the median power that a
 /// noise bin at `f_hz` would have (multiply by `1/(2 ln 2)` for `σ_c²`), leaving out
 /// bins within [`GUARD_BINS`] of any frequency in `exclude` (sorted or not) and bins

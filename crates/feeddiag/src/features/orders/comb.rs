@@ -144,7 +144,7 @@ impl OrderPlan {
             let floor: Vec<f64> = (0..=top_bin)
                 .map(|i| {
                     let f = i as f64 * df;
-                    super::super::floor::local_floor(
+                    super::super::floor::coloured_variance(
                         &self.power,
                         df,
                         f,
@@ -152,15 +152,9 @@ impl OrderPlan {
                         first,
                         last,
                         &mut scratch,
+                        g2,
                     )
-                    .map_or(g2, |p| {
-                        let l = p / (2.0 * std::f64::consts::LN_2);
-                        if l > 1.5 * g2 {
-                            l
-                        } else {
-                            g2
-                        }
-                    })
+                    .unwrap_or(g2)
                 })
                 .collect();
             self.scratch = scratch;

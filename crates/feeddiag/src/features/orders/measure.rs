@@ -434,7 +434,7 @@ impl OrderPlan {
                             ex.push(f * (1.0 - span));
                             ex.push(f * (1.0 + span));
                             ex.push(f);
-                            super::super::floor::local_floor(
+                            super::super::floor::coloured_variance(
                                 &self.power,
                                 df,
                                 f,
@@ -442,15 +442,9 @@ impl OrderPlan {
                                 first,
                                 last,
                                 &mut scratch,
+                                g2,
                             )
-                            .map_or(g2, |p| {
-                                let l = p / (2.0 * std::f64::consts::LN_2);
-                                if l > 1.5 * g2 {
-                                    l
-                                } else {
-                                    g2
-                                }
-                            })
+                            .unwrap_or(g2)
                         })
                         .collect();
                     self.scratch = scratch;
@@ -693,7 +687,7 @@ impl OrderPlan {
                 if f >= nyq {
                     continue;
                 }
-                if let Some(p) = super::super::floor::local_floor(
+                if let Some(l) = super::super::floor::coloured_variance(
                     &self.power,
                     df,
                     f,
@@ -701,11 +695,9 @@ impl OrderPlan {
                     first,
                     last,
                     &mut scratch,
+                    g2,
                 ) {
-                    let l = p / (2.0 * std::f64::consts::LN_2);
-                    if l > 1.5 * g2 {
-                        *v = l.sqrt();
-                    }
+                    *v = l.sqrt();
                 }
             }
             self.scratch = scratch;
