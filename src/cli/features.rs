@@ -173,6 +173,11 @@ pub fn run(args: &Args) -> Result<()> {
         }
         for (name, value, unit) in sf.features.iter() {
             match value {
+                // Six significant digits whatever the scale (a displacement in metres is
+                // 1e-7: fixed point would print 0.000000).
+                Some(v) if v != 0.0 && !(1e-3..1e6).contains(&v.abs()) => {
+                    writeln!(out, "{name:<24} {v:>14.5e} {unit}")?
+                }
                 Some(v) => writeln!(out, "{name:<24} {v:>14.6} {unit}")?,
                 None => writeln!(out, "{name:<24} {:>14} {unit}", "-")?,
             }
