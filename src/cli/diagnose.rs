@@ -662,7 +662,8 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
             .filter(|_| documents::no_signal_verdict(&summary));
         let what = if let Some(issue) = no_signal {
             format!(
-                "no_signal: {} ({} of {} windows)",
+                // `describe` starts "no signal: ..." itself.
+                "{} ({} of {} windows)",
                 issue.describe(),
                 summary.no_signal_windows,
                 summary.running.windows
