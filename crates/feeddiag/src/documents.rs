@@ -179,6 +179,7 @@ pub fn library_summary(
     warnings: &[String],
 ) -> Value {
     let r = &s.running;
+    let answer = library_verdict(s);
     json!({
         "type": "summary",
         "samples": s.samples,
@@ -188,14 +189,8 @@ pub fn library_summary(
         "window_samples": s.window_samples,
         "hop_samples": s.hop_samples,
         "unanalysed_tail_samples": s.unanalysed_tail_samples,
-        "verdict": library_verdict(s).map(|(e, _)| {
-            if no_signal_verdict(s) {
-                NO_SIGNAL
-            } else {
-                e.class()
-            }
-        }),
-        "basis": library_verdict(s).map(|(_, b)| b),
+        "verdict": answer.map(|(e, _)| verdict_class(s, e)),
+        "basis": answer.map(|(_, b)| b),
         "window_vote": r.class,
         "confidence": r.confidence,
         "vote_share": r.vote_share,
@@ -208,6 +203,16 @@ pub fn library_summary(
         "no_signal_windows": s.no_signal_windows,
         "warnings": warnings,
     })
+}
+
+/// The class of the file-level answer `e` ([`library_verdict`]): `no_signal` when most
+/// windows hold none, else the estimate's (`healthy`, a shape or `no_match`).
+fn verdict_class<'a>(s: &StreamSummary<Estimate>, e: &'a Estimate) -> &'a str {
+    if no_signal_verdict(s) {
+        NO_SIGNAL
+    } else {
+        e.class()
+    }
 }
 
 /// The file-level answer of a library diagnosis: all windows matched together where the
@@ -288,7 +293,7 @@ pub fn library_diagnosis(
         "estimate_basis": basis,
         // The verdict of the estimate above (`healthy`, a shape or `no_match`; or
         // `no_signal` when most windows hold none); the windows' vote is in `summary`.
-        "verdict": if no_signal_verdict(summary) { NO_SIGNAL } else { e.class() },
+        "verdict": verdict_class(summary, e),
         "confidence": e.confidence(),
         "representative_window": rep.window,
         "windows": windows,
