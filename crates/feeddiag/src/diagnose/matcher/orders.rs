@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use super::grid::{find, Grid};
+use super::grid::{find, Brackets, Grid};
 use super::{
     DepthInterval, Estimate, Interval, MatchError, MatcherConfig, Neighbour, OperatingPoint,
     OrderStatistic,
@@ -547,6 +547,193 @@ impl OrderModel {
         self.order.iter().copied().max().unwrap_or(1)
     }
 
+    /// Whether the terms of the `probe` components alone already put a point's `χ²`
+    /// above `bound` (with a relative margin of 1e-12 for the other order of summation):
+    /// then [`OrderModel::point_chi2`] would abandon it (`+∞`) too, for its terms are the
+    /// same and every term is ≥ 0. The search asks it first, with the components where
+    /// the record is strongest, so that a point far from the record is abandoned after a
+    /// few components rather than after most of them. For models without profiled
+    /// blocks (the path of [`OrderModel::point_chi2`] that forms the terms one by one);
+    /// `run_start[j]` is the first component of `j`'s run of its block.
+    #[allow(clippy::too_many_arguments)]
+    fn probe_exceeds(
+        &self,
+        cs: &[&ClassAt; 4],
+        w: &[f64; 4],
+        (gl, gd): (f64, f64),
+        (yq, vq): (&[f64], &[f64]),
+        probe: &[usize],
+        run_start: &[usize],
+        bound: f64,
+    ) -> bool {
+        let n = self.len().min(vq.len());
+        let mut sum = 0.0;
+        for &j in probe {
+            let (y, mut v) = mix(cs, w, (gl, gd), vq, j);
+            let start = run_start[j];
+            if j != start && self.raw_block[self.block[j]] && self.power[j] == 0 {
+                let s2 = linearised_s2(vq[start], mix(cs, w, (gl, gd), vq, start).0);
+                let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
+                if partner < n {
+                    let yp = mix(cs, w, (gl, gd), vq, partner).0;
+                    if yp.is_finite() {
+                        let k = f64::from(self.order[j]);
+                        v += k * k * s2 * yp * yp;
+                    }
+                }
+            }
+            let d = yq[j] - y;
+            if d.is_finite() {
+                sum += d * d / v.max(f64::MIN_POSITIVE);
+                if sum * (1.0 - 1e-12) > bound {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// A lower bound of [`OrderModel::point_chi2`] over every point of the cell whose
+    /// corners are `cs` (any bilinear weights, any `gl`, `gd` in `[0, 1/4]`), for the
+    /// record's components `yq` of noise variance `vq` over the `mask`ed components.
+    ///
+    /// A bilinear function on a rectangle takes its extremes at the corners (it is
+    /// affine along each axis), so each component's difference `yq − y` lies between its
+    /// corners' (its magnitude is at least the least of theirs when they share a sign,
+    /// else 0), a pair's magnitude `|y|` is at most its corners' largest (convex along
+    /// each axis) and at least the distance of their bounding box from 0, and the
+    /// variance is at most `vq` plus the corners' largest noise and model variance plus a
+    /// quarter of their largest length and depth residuals (`gl`, `gd` ≤ 1/4) plus the
+    /// phase term with `s²` at its largest over the cell. Each bound is widened by a
+    /// relative 1e-12 for the rounding of the point's own sums, and the whole by 1e-9:
+    /// a cell whose bound exceeds the search's cut holds only points that
+    /// [`OrderModel::point_chi2`] would abandon, so skipping it changes nothing.
+    fn cell_lower_bound(&self, cs: &[&ClassAt; 4], (yq, vq): (&[f64], &[f64]), mask: &[bool]) -> f64 {
+        let n = self.len().min(vq.len());
+        let fitted_path = self.profiled_blocks() > 0;
+        // Per component: (least, largest) corner value, and the variance's upper bound
+        // before the phase term.
+        let range = |j: usize| -> Option<(f64, f64)> {
+            let mut lo = f64::INFINITY;
+            let mut hi = f64::NEG_INFINITY;
+            for c in cs {
+                let y = c.packed[j][0];
+                if !y.is_finite() {
+                    return None;
+                }
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+            Some((lo, hi))
+        };
+        let var_ub = |j: usize| -> f64 {
+            let (mut vm, mut rl, mut rd) = (0.0f64, 0.0f64, 0.0f64);
+            for c in cs {
+                let [_, v, l, d] = c.packed[j];
+                vm = vm.max(v);
+                rl = rl.max(l);
+                rd = rd.max(d);
+            }
+            vq[j] + vm + 0.25 * rl + 0.25 * rd
+        };
+        const REL: f64 = 1e-12;
+        let mut lower = 0.0;
+        let mut start = 0;
+        let mut s2 = 1.0;
+        let mut j = 0;
+        while j < n {
+            let first = j == 0 || self.block[j] != self.block[j - 1];
+            if first {
+                start = j;
+                // s² = vq₁ / y₁² (at most 1) is largest where y₁ is least.
+                s2 = match range(j) {
+                    Some((lo, _)) if lo > 0.0 => {
+                        let lo = lo * (1.0 - REL);
+                        linearised_s2(vq[j], lo)
+                    }
+                    _ => 1.0,
+                };
+            }
+            // The phase term's largest value, where the point's sum has it.
+            let phase = |j: usize| -> f64 {
+                if first {
+                    return 0.0;
+                }
+                let b = self.block[j];
+                let has = if fitted_path {
+                    !self.profiled[b]
+                } else {
+                    self.raw_block[b] && self.power[j] == 0
+                };
+                if !has {
+                    return 0.0;
+                }
+                let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
+                if partner >= n {
+                    return 0.0;
+                }
+                let big = cs
+                    .iter()
+                    .map(|c| c.packed[partner][0].abs())
+                    .fold(0.0f64, f64::max);
+                let k = f64::from(self.order[j]);
+                k * k * s2 * big * big
+            };
+            if fitted_path && self.profiled[self.block[j]] && self.pair[j] && j + 1 < n {
+                // A fitted pair: at least (|q| − |h|)² / max(v_re, v_im), whatever the
+                // rotation.
+                if mask[j] && mask[j + 1] {
+                    if let (Some((a0, a1)), Some((b0, b1))) = (range(j), range(j + 1)) {
+                        let q = yq[j].hypot(yq[j + 1]);
+                        let hmax = cs
+                            .iter()
+                            .map(|c| c.packed[j][0].hypot(c.packed[j + 1][0]))
+                            .fold(0.0f64, f64::max)
+                            * (1.0 + REL);
+                        let gap = |lo: f64, hi: f64| {
+                            if lo > 0.0 {
+                                lo
+                            } else if hi < 0.0 {
+                                -hi
+                            } else {
+                                0.0
+                            }
+                        };
+                        let hmin = gap(a0, a1).hypot(gap(b0, b1)) * (1.0 - REL);
+                        let d = (q * (1.0 - REL) - hmax).max(hmin - q * (1.0 + REL)).max(0.0);
+                        let v = (var_ub(j) + phase(j)).max(var_ub(j + 1) + phase(j + 1));
+                        let v = (v * (1.0 + REL)).max(f64::MIN_POSITIVE);
+                        if d.is_finite() && v.is_finite() {
+                            lower += d * d / v;
+                        }
+                    }
+                }
+                j += 2;
+                continue;
+            }
+            if mask[j] && yq[j].is_finite() {
+                if let Some((lo, hi)) = range(j) {
+                    // yq − y between yq − hi and yq − lo.
+                    let slack = REL * (yq[j].abs() + lo.abs().max(hi.abs()));
+                    let d = if yq[j] - hi > 0.0 {
+                        yq[j] - hi - slack
+                    } else if yq[j] - lo < 0.0 {
+                        lo - yq[j] - slack
+                    } else {
+                        0.0
+                    }
+                    .max(0.0);
+                    let v = ((var_ub(j) + phase(j)) * (1.0 + REL)).max(f64::MIN_POSITIVE);
+                    if v.is_finite() {
+                        lower += d * d / v;
+                    }
+                }
+            }
+            j += 1;
+        }
+        lower * (1.0 - 1e-9)
+    }
+
     /// The `χ²` of one point of the search: the bilinear mix `w` of the corners `cs`
     /// (with the interpolation's model error, `gl`/`gd` of length and depth), against
     /// the record's components `yq` of noise variance `vq`, over the `mask`ed
@@ -1074,6 +1261,16 @@ impl ClassAt {
     }
 }
 
+/// Every class at one operating point ([`OrderModel::at_op`]).
+#[derive(Debug)]
+pub(super) struct AtOp {
+    brackets: Brackets,
+    yc: Vec<Option<ClassAt>>,
+}
+
+/// Components in the probe of [`OrderModel::probe_exceeds`].
+const PROBE: usize = 4;
+
 /// One point of the (shape, length, depth) search.
 #[derive(Debug, Clone, Copy)]
 struct SearchPoint {
@@ -1205,16 +1402,18 @@ impl OrderModel {
         query: &Query<'_>,
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
-        let (yq, vq, rms_q) = (query.y, query.noise_var, query.rms);
+        let at = self.at_op(grid, op)?;
+        self.estimate_at(grid, config, query, op, &at)
+    }
+
+    /// Every class interpolated at the operating point `op` (what
+    /// [`OrderModel::estimate`] needs of `op` alone, whatever the record): formed once
+    /// for the refits of one record ([`super::outliers`]).
+    ///
+    /// # Errors
+    /// [`MatchError::OutsideGrid`] for an operating point outside the grid.
+    pub(super) fn at_op(&self, grid: &Grid, op: &OperatingPoint) -> Result<AtOp, MatchError> {
         let [bs, be, bf] = grid.brackets_orders(op)?;
-        let n = self.len();
-        let mask = self.compared(yq, op);
-        let nu = mask.iter().filter(|&&m| m).count();
-        if nu == 0 {
-            return Err(MatchError::Library(
-                "no order line of the record can be compared (all beyond Nyquist or under the excitation's lines)".into(),
-            ));
-        }
         // The weight of the interpolation variance on each bracketed operating axis:
         // 4·(t(1−t))², a quarter of the leave-one-node-out residual at mid-cell (the
         // residual at twice the spacing, for an error growing as the square of it, is 16
@@ -1228,6 +1427,36 @@ impl OrderModel {
         let yc: Vec<Option<ClassAt>> = (0..grid.classes.len())
             .map(|c| self.class_at(grid, c, [&bs, &be, &bf], &g_op))
             .collect();
+        Ok(AtOp {
+            brackets: [bs, be, bf],
+            yc,
+        })
+    }
+
+    /// [`OrderModel::estimate`] with the classes at `op` formed ([`OrderModel::at_op`]
+    /// of the same `op`).
+    ///
+    /// # Errors
+    /// As [`OrderModel::estimate`].
+    pub(super) fn estimate_at(
+        &self,
+        grid: &Grid,
+        config: &MatcherConfig,
+        query: &Query<'_>,
+        op: &OperatingPoint,
+        at: &AtOp,
+    ) -> Result<Estimate, MatchError> {
+        let (yq, vq, rms_q) = (query.y, query.noise_var, query.rms);
+        let [bs, be, bf] = &at.brackets;
+        let yc = &at.yc;
+        let n = self.len();
+        let mask = self.compared(yq, op);
+        let nu = mask.iter().filter(|&&m| m).count();
+        if nu == 0 {
+            return Err(MatchError::Library(
+                "no order line of the record can be compared (all beyond Nyquist or under the excitation's lines)".into(),
+            ));
+        }
         // χ² of the record against components `y` with component variances `var(j)`
         // (noise of the record and of the library, and model error).
         let d2 = |y: &[f64], var: &dyn Fn(usize) -> f64| -> f64 {
@@ -1296,8 +1525,34 @@ impl OrderModel {
             .flat_map(|&shape| (0..nd).flat_map(move |d| (0..nl).map(move |l| (shape, d, l))))
             .map(|key| class_grid.get(&key).and_then(|&c| yc[c].as_ref()))
             .collect();
+        // Per cell (length node, depth node) of the current shape: the lower bound of
+        // every point's χ² in it ([`OrderModel::cell_lower_bound`]), formed when first
+        // needed.
+        // The probe of `probe_exceeds`: the compared components where the record
+        // stands highest above its noise, strongest first.
+        let run_start: Vec<usize> = (0..n)
+            .scan(0, |st, j| {
+                if j == 0 || self.block[j] != self.block[j - 1] {
+                    *st = j;
+                }
+                Some(*st)
+            })
+            .collect();
+        let probe: Vec<usize> = if self.profiled_blocks() == 0 {
+            let mut p: Vec<(usize, f64)> = (0..n.min(vq.len()))
+                .filter(|&j| mask[j] && yq[j].is_finite())
+                .map(|j| (j, yq[j] * yq[j] / vq[j].max(f64::MIN_POSITIVE)))
+                .collect();
+            p.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            p.into_iter().take(PROBE).map(|(j, _)| j).collect()
+        } else {
+            Vec::new()
+        };
+        let cells = nl.saturating_sub(1).max(1) * nd.saturating_sub(1).max(1);
+        let mut cell_lb: Vec<Option<f64>> = vec![None; cells];
         for (si, &shape) in shapes.iter().enumerate() {
             let mut shape_least = f64::INFINITY;
+            cell_lb.iter_mut().for_each(|c| *c = None);
             for a in 0..steps(nl, LENGTH_STEPS) {
                 let (li, t) = if nl > 1 {
                     (
@@ -1327,6 +1582,16 @@ impl OrderModel {
                         continue;
                     };
                     let cs = [c00, c10, c01, c11];
+                    let bound = cut95
+                        .max(least_so_far + config.interval_chi2.max(0.0))
+                        .max(shape_least);
+                    // The whole cell's lower bound above the bound: the point would be
+                    // abandoned (`+∞`) whatever its (t, u), so its sum is not formed.
+                    let cell = di * nl.saturating_sub(1).max(1) + li;
+                    let skipped = bound.is_finite()
+                        && *cell_lb[cell]
+                            .get_or_insert_with(|| self.cell_lower_bound(&cs, (yq, vq), &mask))
+                            > bound;
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     // χ² with the model error as variance, without the Gaussian
@@ -1335,18 +1600,31 @@ impl OrderModel {
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
-                    let bound = cut95
-                        .max(least_so_far + config.interval_chi2.max(0.0))
-                        .max(shape_least);
-                    let chi2 = self.point_chi2(
-                        &cs,
-                        &w,
-                        (gl, gd),
-                        (yq, vq),
-                        &mask,
-                        (&mut yi, &mut vi),
-                        bound,
-                    );
+                    let probed = !skipped
+                        && bound.is_finite()
+                        && !probe.is_empty()
+                        && self.probe_exceeds(
+                            &cs,
+                            &w,
+                            (gl, gd),
+                            (yq, vq),
+                            &probe,
+                            &run_start,
+                            bound,
+                        );
+                    let chi2 = if skipped || probed {
+                        f64::INFINITY
+                    } else {
+                        self.point_chi2(
+                            &cs,
+                            &w,
+                            (gl, gd),
+                            (yq, vq),
+                            &mask,
+                            (&mut yi, &mut vi),
+                            bound,
+                        )
+                    };
                     least_so_far = least_so_far.min(chi2);
                     shape_least = shape_least.min(chi2);
                     let length_mm = if nl > 1 {
@@ -1414,9 +1692,9 @@ impl OrderModel {
         let band = match (&self.detect, query.detect, grid.healthy_class()) {
             (Some(d), Some(sums), Some(hc)) => {
                 let mut entries = Vec::new();
-                for &(s, ws) in &bs {
-                    for &(e, we) in &be {
-                        for &(f, wf) in &bf {
+                for &(s, ws) in bs {
+                    for &(e, we) in be {
+                        for &(f, wf) in bf {
                             if ws * we * wf > 0.0 {
                                 entries.extend(grid.at.get(&(hc, s, e, f)).copied());
                             }

@@ -56,6 +56,8 @@ pub(super) fn refit(
         return Ok(None);
     }
     let candidates = om.raw_orders();
+    // The classes at the operating point, the same for every refit.
+    let at = om.at_op(grid, op)?;
     let mut y: Vec<f64> = query.y.to_vec();
     let mut tries = 0usize;
     for size in 1..=MAX_LEFT_OUT {
@@ -80,7 +82,7 @@ pub(super) fn refit(
                 rms: query.rms,
                 detect: query.detect,
             };
-            let e = om.estimate(grid, config, &q, op);
+            let e = om.estimate_at(grid, config, &q, op, &at);
             for &j in &comps {
                 y[j] = query.y[j];
             }
