@@ -1550,6 +1550,30 @@ impl OrderModel {
         };
         let cells = nl.saturating_sub(1).max(1) * nd.saturating_sub(1).max(1);
         let mut cell_lb: Vec<Option<f64>> = vec![None; cells];
+        // Each search step's length and depth (the same for every shape).
+        let length_at: Vec<f64> = (0..steps(nl, LENGTH_STEPS))
+            .map(|a| {
+                if nl > 1 {
+                    let li = (a / LENGTH_STEPS).min(nl - 2);
+                    let t = (a as f64 / LENGTH_STEPS as f64) - li as f64;
+                    grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
+                } else {
+                    grid.lengths[0]
+                }
+            })
+            .collect();
+        let depth_at: Vec<f64> = (0..steps(nd, DEPTH_STEPS))
+            .map(|b| {
+                if nd > 1 {
+                    let di = (b / DEPTH_STEPS).min(nd - 2);
+                    let u = (b as f64 / DEPTH_STEPS as f64) - di as f64;
+                    (grid.depths[di].ln() + u * (grid.depths[di + 1] / grid.depths[di]).ln())
+                        .exp()
+                } else {
+                    grid.depths[0]
+                }
+            })
+            .collect();
         for (si, &shape) in shapes.iter().enumerate() {
             let mut shape_least = f64::INFINITY;
             cell_lb.iter_mut().for_each(|c| *c = None);
@@ -1627,17 +1651,7 @@ impl OrderModel {
                     };
                     least_so_far = least_so_far.min(chi2);
                     shape_least = shape_least.min(chi2);
-                    let length_mm = if nl > 1 {
-                        grid.lengths[li] + t * (grid.lengths[li + 1] - grid.lengths[li])
-                    } else {
-                        grid.lengths[0]
-                    };
-                    let depth_mm = if nd > 1 {
-                        (grid.depths[di].ln() + u * (grid.depths[di + 1] / grid.depths[di]).ln())
-                            .exp()
-                    } else {
-                        grid.depths[0]
-                    };
+                    let (length_mm, depth_mm) = (length_at[a], depth_at[b]);
                     points.push(SearchPoint {
                         shape,
                         length_mm,

@@ -4,6 +4,7 @@
 
 use serde::Serialize;
 
+use super::zoom::ZoomPlan;
 use super::{OrderLine, OrderPlan, Samples, RESEED};
 use crate::signal::SignalError;
 
@@ -456,6 +457,11 @@ impl OrderPlan {
                 // tapered once.
                 let mut tapered = std::mem::take(&mut self.tapered);
                 self.taper(cleaned, 0.0, &mut tapered);
+                let mut zoom = match self.zoom.take() {
+                    Some(z) => z,
+                    None => ZoomPlan::new(n)?,
+                };
+                zoom.load(&tapered)?;
                 let (mut freqs, mut xs) = (Vec::with_capacity(used.len()), Vec::new());
                 // The capped comb at `f` and its largest term.
                 let mut comb_terms = |f: f64| -> (f64, f64) {
@@ -469,26 +475,40 @@ impl OrderPlan {
                             (sum + t, f64::max(big, t))
                         })
                 };
-                let mut comb = |f: f64| comb_terms(f).0;
+                // The same comb from the zoom DFT of the tapered window ([`ZoomPlan`]:
+                // every line from one padded FFT, to about 1e-14 of the window's energy),
+                // for the grid and the golden section; the values the decisions rest on
+                // (the grid's best, the refined best, the kinematic frequency's) are
+                // the exact kernel's.
+                let gain = self.gain;
+                let mut approx = |f: f64| -> f64 {
+                    used.iter().zip(&var).fold(0.0, |sum, (&k, &v)| {
+                        let (re, im) = zoom.line(k * f, fs);
+                        let (re, im) = (re * gain, im * gain);
+                        sum + ((re * re + im * im) / v.max(f64::MIN_POSITIVE)).min(COMB_CAP)
+                    })
+                };
                 let (lo, hi) = (base_hz * (1.0 - span), base_hz * (1.0 + span));
                 let step = 0.2 * df / kt;
                 let steps = (((hi - lo) / step).ceil() as usize).max(2);
                 let mut best = (base_hz, f64::NEG_INFINITY);
                 for i in 0..=steps {
                     let f = lo + (hi - lo) * i as f64 / steps as f64;
-                    let v = comb(f);
+                    let v = approx(f);
                     if v > best.1 {
                         best = (f, v);
                     }
                 }
-                let (bf, bv) = golden_max(
+                let (bf, _) = golden_max(
                     (best.0 - step).max(lo),
                     (best.0 + step).min(hi),
                     16,
-                    &mut comb,
+                    &mut approx,
                 );
+                let best = (best.0, comb_terms(best.0).0);
+                let bv = comb_terms(bf).0;
                 let (bf, bv) = if bv >= best.1 { (bf, bv) } else { best };
-                let kin = comb(base_hz);
+                let kin = comb_terms(base_hz).0;
                 // The comb at its best without its largest term: a foreign line within
                 // the span of one order (capped at `COMB_CAP`) and the noise peaks of the
                 // other orders, picked by the search, make no comb (a defect changes many
@@ -565,6 +585,7 @@ impl OrderPlan {
                     _ => (outcome, bf, bv),
                 };
                 self.tapered = tapered;
+                self.zoom = Some(zoom);
                 fundamental = Fundamental {
                     kinematic_hz: base_hz,
                     hz: if outcome == SearchOutcome::Found {

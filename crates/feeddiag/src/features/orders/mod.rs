@@ -107,6 +107,9 @@ pub struct OrderPlan {
     power: Vec<f64>,
     /// Tapered samples ([`OrderPlan::taper`]) of [`OrderPlan::measure`]'s searches.
     tapered: Vec<f64>,
+    /// The zoom DFT of the fundamental search ([`zoom::ZoomPlan`]), planned when first
+    /// needed.
+    zoom: Option<zoom::ZoomPlan>,
 }
 
 /// Samples per block of the order-line kernel ([`dft_lanes`]) and of the synthesis of a
@@ -136,6 +139,7 @@ impl OrderPlan {
             scratch: Vec::with_capacity(n / 2 + 1),
             power: Vec::with_capacity(n / 2 + 1),
             tapered: Vec::with_capacity(n),
+            zoom: None,
         })
     }
 
@@ -365,6 +369,7 @@ mod kernel;
 mod measure;
 #[cfg(test)]
 mod tests;
+mod zoom;
 
 pub use comb::{CombPeak, ROBUST_DROP};
 use kernel::{above_quarter, angle, dft_lanes, widen, Samples, LANES};

@@ -217,3 +217,41 @@ fn beyond_nyquist_is_nan() {
     plan.lines(&vec![0.0; 256], 100.0, 30.0, 2, &mut out);
     assert!(out[0].amplitude.is_finite() && out[1].amplitude.is_nan());
 }
+
+/// The zoom DFT ([`zoom::ZoomPlan`]) against the exact kernel on a 1 s window at 10 kHz
+/// (a strong line, a weak one and noise, Hann-tapered), at frequencies on and off the
+/// padded grid from 0.5 Hz to near Nyquist: the error relative to the window's energy
+/// `(Σ v²)^{1/2}` is below 1e-11 (the noise line of a window is about 0.6 of it).
+#[test]
+fn zoom_matches_kernel() {
+    let (fs, n) = (10_000.0, 10_000);
+    let plan = OrderPlan::new(n, fs).unwrap();
+    let mut g = crate::noise::Gaussian::new(91);
+    let x: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 / fs;
+            5.0 * (2.0 * std::f64::consts::PI * 120.0 * t).sin()
+                + 0.02 * (2.0 * std::f64::consts::PI * 14.1264 * t + 0.4).cos()
+                + 0.01 * g.sample()
+        })
+        .collect();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let mut tapered = Vec::new();
+    plan.taper(&x, mean, &mut tapered);
+    let energy = tapered.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let mut zoom = zoom::ZoomPlan::new(n).unwrap();
+    zoom.load(&tapered).unwrap();
+    let mut worst: f64 = 0.0;
+    for i in 0..400 {
+        let f = 0.5 + 12.4567 * i as f64;
+        let f = f.min(4999.0);
+        let theta = -2.0 * std::f64::consts::PI * f / fs;
+        let (er, ei) = exact_line(&x, &plan.window, mean, theta);
+        let (zr, zi) = zoom.line(f, fs);
+        let rel = (zr - er).hypot(zi - ei) / energy;
+        worst = worst.max(rel);
+    }
+    eprintln!("zoom: worst error {worst:.1e} of the window's energy");
+    assert!(worst < 1e-11, "{worst:e}");
+    assert!(zoom.load(&tapered[1..]).is_err());
+}
