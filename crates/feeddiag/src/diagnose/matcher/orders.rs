@@ -550,9 +550,9 @@ impl OrderModel {
     /// Whether the terms of the `probe` components alone already put a point's `χ²`
     /// above `bound` (with a relative margin of 1e-12 for the other order of summation):
     /// then [`OrderModel::point_chi2`] would abandon it (`+∞`) too, for its terms are the
-    /// same and every term is ≥ 0. The search asks it first, with the components where
-    /// the record is strongest, so that a point far from the record is abandoned after a
-    /// few components rather than after most of them. For models without profiled
+    /// same and every term is ≥ 0. The search asks it first, with the components in
+    /// the order of the record's strength, so that a point far from the record is
+    /// abandoned after a few components rather than after most of them. For models without profiled
     /// blocks (the path of [`OrderModel::point_chi2`] that forms the terms one by one);
     /// `run_start[j]` is the first component of `j`'s run of its block.
     #[allow(clippy::too_many_arguments)]
@@ -1268,9 +1268,6 @@ pub(super) struct AtOp {
     yc: Vec<Option<ClassAt>>,
 }
 
-/// Components in the probe of [`OrderModel::probe_exceeds`].
-const PROBE: usize = 4;
-
 /// One point of the (shape, length, depth) search.
 #[derive(Debug, Clone, Copy)]
 struct SearchPoint {
@@ -1510,7 +1507,8 @@ impl OrderModel {
         const LENGTH_STEPS: usize = 10;
         const DEPTH_STEPS: usize = 4;
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
-        let mut points: Vec<SearchPoint> = Vec::new();
+        let mut points: Vec<SearchPoint> =
+            Vec::with_capacity(shapes.len() * steps(nl, LENGTH_STEPS) * steps(nd, DEPTH_STEPS));
         let (mut yi, mut vi): (Vec<f64>, Vec<f64>) = (Vec::with_capacity(n), Vec::with_capacity(n));
         // What of the search is used: the least χ² (overall and per shape) and the
         // points within the 95 % cut (below). A point whose χ² exceeds the 95 % point
@@ -1528,8 +1526,10 @@ impl OrderModel {
         // Per cell (length node, depth node) of the current shape: the lower bound of
         // every point's χ² in it ([`OrderModel::cell_lower_bound`]), formed when first
         // needed.
-        // The probe of `probe_exceeds`: the compared components where the record
-        // stands highest above its noise, strongest first.
+        // The probe of `probe_exceeds`: every compared component, those where the
+        // record stands highest above its noise first (a point far from the record is
+        // abandoned after a few; one it does not abandon is then summed in the order of
+        // `point_chi2`, for its bits).
         let run_start: Vec<usize> = (0..n)
             .scan(0, |st, j| {
                 if j == 0 || self.block[j] != self.block[j - 1] {
@@ -1544,7 +1544,7 @@ impl OrderModel {
                 .map(|j| (j, yq[j] * yq[j] / vq[j].max(f64::MIN_POSITIVE)))
                 .collect();
             p.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-            p.into_iter().take(PROBE).map(|(j, _)| j).collect()
+            p.into_iter().map(|(j, _)| j).collect()
         } else {
             Vec::new()
         };
