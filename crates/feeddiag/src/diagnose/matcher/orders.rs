@@ -547,6 +547,133 @@ impl OrderModel {
         self.order.iter().copied().max().unwrap_or(1)
     }
 
+    /// The probe of [`OrderModel::probe_exceeds`] and each component's run start: every
+    /// compared component, those where the record stands highest above its noise first
+    /// (a point far from the record is abandoned after a few; one it does not abandon
+    /// is then summed in the order of [`OrderModel::point_chi2`], for its bits). Empty
+    /// for a model with profiled blocks.
+    fn probe_order(&self, yq: &[f64], vq: &[f64], mask: &[bool]) -> (Vec<usize>, Vec<usize>) {
+        let n = self.len();
+        let run_start: Vec<usize> = (0..n)
+            .scan(0, |st, j| {
+                if j == 0 || self.block[j] != self.block[j - 1] {
+                    *st = j;
+                }
+                Some(*st)
+            })
+            .collect();
+        let probe: Vec<usize> = if self.profiled_blocks() == 0 {
+            let mut p: Vec<(usize, f64)> = (0..n.min(vq.len()))
+                .filter(|&j| mask[j] && yq[j].is_finite())
+                .map(|j| (j, yq[j] * yq[j] / vq[j].max(f64::MIN_POSITIVE)))
+                .collect();
+            p.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            p.into_iter().map(|(j, _)| j).collect()
+        } else {
+            Vec::new()
+        };
+        (probe, run_start)
+    }
+
+    /// What a refit ([`super::outliers`]) needs to know of a fit before it is made:
+    /// its compared components `nu` (`None`: none, the fit is an error), the healthy
+    /// entry's `χ²` as [`OrderModel::estimate_at`] forms it, and whether any point of
+    /// the search has a `χ²` at or below `bound` (the search of
+    /// [`OrderModel::estimate_at`] with `bound` as its cut from the start: cells by
+    /// their lower bound, points by the probe and by [`OrderModel::point_chi2`]; it stops
+    /// at the first such point; `bound` NaN: no search, `false`). When none has, the
+    /// fit's `χ²` is at least `min(bound, χ²_healthy)`.
+    pub(super) fn fit_floor(
+        &self,
+        grid: &Grid,
+        query: &Query<'_>,
+        op: &OperatingPoint,
+        at: &AtOp,
+        bound: f64,
+    ) -> Option<(usize, f64, bool)> {
+        let (yq, vq) = (query.y, query.noise_var);
+        let n = self.len();
+        let mask = self.compared(yq, op);
+        let nu = mask.iter().filter(|&&m| m).count();
+        if nu == 0 {
+            return None;
+        }
+        let d2_healthy = grid
+            .healthy_class()
+            .and_then(|c| at.yc[c].as_ref())
+            .map_or(f64::INFINITY, |c| {
+                let mut s = 0.0;
+                for j in 0..n {
+                    if !mask[j] {
+                        continue;
+                    }
+                    let d = yq[j] - c.y[j];
+                    if !d.is_finite() {
+                        continue;
+                    }
+                    s += d * d / (vq[j] + c.v[j] + c.model[j]).max(f64::MIN_POSITIVE);
+                }
+                s
+            });
+        if bound.is_nan() {
+            return Some((nu, d2_healthy, false));
+        }
+        let (probe, run_start) = self.probe_order(yq, vq, &mask);
+        let (class_grid, shapes) = (&self.grid, &self.shapes);
+        let (nl, nd) = (grid.lengths.len(), grid.depths.len());
+        let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
+        let cells = nl.saturating_sub(1).max(1) * nd.saturating_sub(1).max(1);
+        let mut cell_lb: Vec<Option<f64>> = vec![None; cells];
+        let (mut yi, mut vi) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for &shape in shapes {
+            cell_lb.iter_mut().for_each(|c| *c = None);
+            for a in 0..steps(nl, SEARCH_STEPS.0) {
+                let (li, t) = search_step(a, nl, SEARCH_STEPS.0);
+                for b in 0..steps(nd, SEARCH_STEPS.1) {
+                    let (di, u) = search_step(b, nd, SEARCH_STEPS.1);
+                    let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
+                        let l = (li + dl).min(nl - 1);
+                        let d = (di + dd).min(nd - 1);
+                        class_grid.get(&(shape, d, l)).and_then(|&c| at.yc[c].as_ref())
+                    };
+                    let (Some(c00), Some(c10), Some(c01), Some(c11)) =
+                        (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
+                    else {
+                        continue;
+                    };
+                    let cs = [c00, c10, c01, c11];
+                    let cell = di * nl.saturating_sub(1).max(1) + li;
+                    if *cell_lb[cell]
+                        .get_or_insert_with(|| self.cell_lower_bound(&cs, (yq, vq), &mask))
+                        > bound
+                    {
+                        continue;
+                    }
+                    let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
+                    let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
+                    if !probe.is_empty()
+                        && self.probe_exceeds(&cs, &w, (gl, gd), (yq, vq), &probe, &run_start, bound)
+                    {
+                        continue;
+                    }
+                    let chi2 = self.point_chi2(
+                        &cs,
+                        &w,
+                        (gl, gd),
+                        (yq, vq),
+                        &mask,
+                        (&mut yi, &mut vi),
+                        bound,
+                    );
+                    if chi2 <= bound {
+                        return Some((nu, d2_healthy, true));
+                    }
+                }
+            }
+        }
+        Some((nu, d2_healthy, false))
+    }
+
     /// Whether the terms of the `probe` components alone already put a point's `χ²`
     /// above `bound` (with a relative margin of 1e-12 for the other order of summation):
     /// then [`OrderModel::point_chi2`] would abandon it (`+∞`) too, for its terms are the
@@ -1268,6 +1395,22 @@ pub(super) struct AtOp {
     yc: Vec<Option<ClassAt>>,
 }
 
+/// Search steps per node interval of length and of depth.
+const SEARCH_STEPS: (usize, usize) = (10, 4);
+
+/// Step `a` of an axis of `nodes` nodes searched in `per` steps per interval: its
+/// interval and the fraction `t` into it (the expressions of the search loop).
+fn search_step(a: usize, nodes: usize, per: usize) -> (usize, f64) {
+    if nodes > 1 {
+        (
+            (a / per).min(nodes - 2),
+            (a as f64 / per as f64) - (a / per).min(nodes - 2) as f64,
+        )
+    } else {
+        (0, 0.0)
+    }
+}
+
 /// One point of the (shape, length, depth) search.
 #[derive(Debug, Clone, Copy)]
 struct SearchPoint {
@@ -1504,8 +1647,8 @@ impl OrderModel {
         // The (shape, length, depth) search over the bilinear interpolation of the nodes.
         let (class_grid, shapes) = (&self.grid, &self.shapes);
         let (nl, nd) = (grid.lengths.len(), grid.depths.len());
-        const LENGTH_STEPS: usize = 10;
-        const DEPTH_STEPS: usize = 4;
+        const LENGTH_STEPS: usize = SEARCH_STEPS.0;
+        const DEPTH_STEPS: usize = SEARCH_STEPS.1;
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
         let mut points: Vec<SearchPoint> =
             Vec::with_capacity(shapes.len() * steps(nl, LENGTH_STEPS) * steps(nd, DEPTH_STEPS));
@@ -1526,28 +1669,7 @@ impl OrderModel {
         // Per cell (length node, depth node) of the current shape: the lower bound of
         // every point's χ² in it ([`OrderModel::cell_lower_bound`]), formed when first
         // needed.
-        // The probe of `probe_exceeds`: every compared component, those where the
-        // record stands highest above its noise first (a point far from the record is
-        // abandoned after a few; one it does not abandon is then summed in the order of
-        // `point_chi2`, for its bits).
-        let run_start: Vec<usize> = (0..n)
-            .scan(0, |st, j| {
-                if j == 0 || self.block[j] != self.block[j - 1] {
-                    *st = j;
-                }
-                Some(*st)
-            })
-            .collect();
-        let probe: Vec<usize> = if self.profiled_blocks() == 0 {
-            let mut p: Vec<(usize, f64)> = (0..n.min(vq.len()))
-                .filter(|&j| mask[j] && yq[j].is_finite())
-                .map(|j| (j, yq[j] * yq[j] / vq[j].max(f64::MIN_POSITIVE)))
-                .collect();
-            p.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-            p.into_iter().map(|(j, _)| j).collect()
-        } else {
-            Vec::new()
-        };
+        let (probe, run_start) = self.probe_order(yq, vq, &mask);
         let cells = nl.saturating_sub(1).max(1) * nd.saturating_sub(1).max(1);
         let mut cell_lb: Vec<Option<f64>> = vec![None; cells];
         // Each search step's length and depth (the same for every shape).
