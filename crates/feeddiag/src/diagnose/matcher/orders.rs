@@ -575,58 +575,25 @@ impl OrderModel {
         (probe, run_start)
     }
 
-    /// What a refit ([`super::outliers`]) needs to know of a fit before it is made:
-    /// its compared components `nu` (`None`: none, the fit is an error), the healthy
-    /// entry's `χ²` as [`OrderModel::estimate_at`] forms it, and whether any point of
-    /// the search has a `χ²` at or below `bound` (the search of
-    /// [`OrderModel::estimate_at`] with `bound` as its cut from the start: cells by
-    /// their lower bound, points by the probe and by [`OrderModel::point_chi2`]; it stops
-    /// at the first such point; `bound` NaN: no search, `false`). When none has, the
-    /// fit's `χ²` is at least `min(bound, χ²_healthy)`.
-    pub(super) fn fit_floor(
-        &self,
-        grid: &Grid,
-        query: &Query<'_>,
-        op: &OperatingPoint,
-        at: &AtOp,
-        bound: f64,
-    ) -> Option<(usize, f64, bool)> {
-        let (yq, vq) = (query.y, query.noise_var);
-        let n = self.len();
-        let mask = self.compared(yq, op);
-        let nu = mask.iter().filter(|&&m| m).count();
-        if nu == 0 {
+    /// Every search point's `χ²` terms for record `yq` of noise variance `vq` (in the
+    /// order of the search of [`OrderModel::estimate_at`]; NaN where a component's
+    /// difference is not finite), for the refits of [`super::outliers`]: a refit leaves
+    /// some components out (NaN in its record), and a component's term depends on the
+    /// record only through its own value (its variance, phase term included, is the
+    /// hypothesis' and the noise's), so each refit's `χ²` of a point is the sum of its
+    /// other terms, formed in the order of [`OrderModel::point_chi2`] — the same bits.
+    /// `None` for a model with profiled blocks (a fitted rotation couples the terms).
+    pub(super) fn point_terms(&self, grid: &Grid, at: &AtOp, yq: &[f64], vq: &[f64]) -> Option<PointTerms> {
+        if self.profiled_blocks() > 0 {
             return None;
         }
-        let d2_healthy = grid
-            .healthy_class()
-            .and_then(|c| at.yc[c].as_ref())
-            .map_or(f64::INFINITY, |c| {
-                let mut s = 0.0;
-                for j in 0..n {
-                    if !mask[j] {
-                        continue;
-                    }
-                    let d = yq[j] - c.y[j];
-                    if !d.is_finite() {
-                        continue;
-                    }
-                    s += d * d / (vq[j] + c.v[j] + c.model[j]).max(f64::MIN_POSITIVE);
-                }
-                s
-            });
-        if bound.is_nan() {
-            return Some((nu, d2_healthy, false));
-        }
-        let (probe, run_start) = self.probe_order(yq, vq, &mask);
-        let (class_grid, shapes) = (&self.grid, &self.shapes);
+        let n = self.len();
+        let mask = vec![true; n];
         let (nl, nd) = (grid.lengths.len(), grid.depths.len());
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
-        let cells = nl.saturating_sub(1).max(1) * nd.saturating_sub(1).max(1);
-        let mut cell_lb: Vec<Option<f64>> = vec![None; cells];
+        let mut terms = Vec::new();
         let (mut yi, mut vi) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for &shape in shapes {
-            cell_lb.iter_mut().for_each(|c| *c = None);
+        for &shape in &self.shapes {
             for a in 0..steps(nl, SEARCH_STEPS.0) {
                 let (li, t) = search_step(a, nl, SEARCH_STEPS.0);
                 for b in 0..steps(nd, SEARCH_STEPS.1) {
@@ -634,7 +601,7 @@ impl OrderModel {
                     let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
                         let l = (li + dl).min(nl - 1);
                         let d = (di + dd).min(nd - 1);
-                        class_grid.get(&(shape, d, l)).and_then(|&c| at.yc[c].as_ref())
+                        self.grid.get(&(shape, d, l)).and_then(|&c| at.yc[c].as_ref())
                     };
                     let (Some(c00), Some(c10), Some(c01), Some(c11)) =
                         (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
@@ -642,36 +609,22 @@ impl OrderModel {
                         continue;
                     };
                     let cs = [c00, c10, c01, c11];
-                    let cell = di * nl.saturating_sub(1).max(1) + li;
-                    if *cell_lb[cell]
-                        .get_or_insert_with(|| self.cell_lower_bound(&cs, (yq, vq), &mask))
-                        > bound
-                    {
-                        continue;
-                    }
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
-                    if !probe.is_empty()
-                        && self.probe_exceeds(&cs, &w, (gl, gd), (yq, vq), &probe, &run_start, bound)
-                    {
-                        continue;
-                    }
-                    let chi2 = self.point_chi2(
-                        &cs,
-                        &w,
-                        (gl, gd),
-                        (yq, vq),
-                        &mask,
-                        (&mut yi, &mut vi),
-                        bound,
-                    );
-                    if chi2 <= bound {
-                        return Some((nu, d2_healthy, true));
-                    }
+                    // Every component and its variance (phase term included).
+                    self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut yi, &mut vi), f64::INFINITY);
+                    terms.extend((0..n).map(|j| {
+                        let d = yq.get(j).map_or(f64::NAN, |q| q - yi[j]);
+                        if d.is_finite() {
+                            d * d / vi[j].max(f64::MIN_POSITIVE)
+                        } else {
+                            f64::NAN
+                        }
+                    }));
                 }
             }
         }
-        Some((nu, d2_healthy, false))
+        Some(PointTerms { n, terms })
     }
 
     /// Whether the terms of the `probe` components alone already put a point's `χ²`
@@ -1395,6 +1348,13 @@ pub(super) struct AtOp {
     yc: Vec<Option<ClassAt>>,
 }
 
+/// Every search point's `χ²` terms ([`OrderModel::point_terms`]).
+#[derive(Debug)]
+pub(super) struct PointTerms {
+    n: usize,
+    terms: Vec<f64>,
+}
+
 /// Search steps per node interval of length and of depth.
 const SEARCH_STEPS: (usize, usize) = (10, 4);
 
@@ -1543,7 +1503,7 @@ impl OrderModel {
         op: &OperatingPoint,
     ) -> Result<Estimate, MatchError> {
         let at = self.at_op(grid, op)?;
-        self.estimate_at(grid, config, query, op, &at)
+        self.estimate_at(grid, config, query, op, &at, None)
     }
 
     /// Every class interpolated at the operating point `op` (what
@@ -1574,7 +1534,10 @@ impl OrderModel {
     }
 
     /// [`OrderModel::estimate`] with the classes at `op` formed ([`OrderModel::at_op`]
-    /// of the same `op`).
+    /// of the same `op`), and, for a record that differs from the one `terms` were
+    /// formed of ([`OrderModel::point_terms`]) only by components it leaves out (NaN),
+    /// every search point's terms: the same estimate, each point's `χ²` summed from
+    /// them.
     ///
     /// # Errors
     /// As [`OrderModel::estimate`].
@@ -1585,6 +1548,7 @@ impl OrderModel {
         query: &Query<'_>,
         op: &OperatingPoint,
         at: &AtOp,
+        terms: Option<&PointTerms>,
     ) -> Result<Estimate, MatchError> {
         let (yq, vq, rms_q) = (query.y, query.noise_var, query.rms);
         let [bs, be, bf] = &at.brackets;
@@ -1670,6 +1634,8 @@ impl OrderModel {
         // every point's χ² in it ([`OrderModel::cell_lower_bound`]), formed when first
         // needed.
         let (probe, run_start) = self.probe_order(yq, vq, &mask);
+        let terms = terms.filter(|t| t.n == n && self.profiled_blocks() == 0);
+        let mut next_row = 0;
         let cells = nl.saturating_sub(1).max(1) * nd.saturating_sub(1).max(1);
         let mut cell_lb: Vec<Option<f64>> = vec![None; cells];
         // Each search step's length and depth (the same for every shape).
@@ -1734,7 +1700,8 @@ impl OrderModel {
                     // The whole cell's lower bound above the bound: the point would be
                     // abandoned (`+∞`) whatever its (t, u), so its sum is not formed.
                     let cell = di * nl.saturating_sub(1).max(1) + li;
-                    let skipped = bound.is_finite()
+                    let skipped = terms.is_none()
+                        && bound.is_finite()
                         && *cell_lb[cell]
                             .get_or_insert_with(|| self.cell_lower_bound(&cs, (yq, vq), &mask))
                             > bound;
@@ -1758,7 +1725,25 @@ impl OrderModel {
                             &run_start,
                             bound,
                         );
-                    let chi2 = if skipped || probed {
+                    let chi2 = if let Some(tt) = terms {
+                        // The point's terms formed once for every refit: summed in the
+                        // order of `point_chi2` over this query's compared components
+                        // (its partial sums only grow, so it abandons exactly the points
+                        // whose whole sum is above the bound).
+                        let row = &tt.terms[next_row * tt.n..(next_row + 1) * tt.n];
+                        next_row += 1;
+                        let mut sum = 0.0;
+                        for (j, &term) in row.iter().enumerate() {
+                            if mask[j] && !term.is_nan() {
+                                sum += term;
+                            }
+                        }
+                        if sum > bound {
+                            f64::INFINITY
+                        } else {
+                            sum
+                        }
+                    } else if skipped || probed {
                         f64::INFINITY
                     } else {
                         self.point_chi2(
@@ -2006,4 +1991,129 @@ fn class_grid(grid: &Grid) -> BTreeMap<(DefectShape, usize, usize), usize> {
         }
     }
     g
+}
+
+#[cfg(test)]
+mod search_bound_tests {
+    use super::*;
+    use crate::simulate::Quantity;
+
+    /// Against every point of the search, formed one by one without any pruning, on
+    /// the shipped displacement library (no profiled block: `point_chi2`'s term-by-term
+    /// path) and the accelerometer library (profiled blocks: `point_chi2_fitted`), at
+    /// an operating point between the nodes, for records made of entries plus noise:
+    /// - a cell's lower bound is at most the `χ²` of each of its points;
+    /// - the probe never abandons a point at a bound at or above its `χ²`;
+    /// - a refit's estimate from the terms formed once equals the point-by-point one.
+    #[test]
+    fn bounds_hold_on_every_point() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../signatures/liu2023");
+        for (file, quantity) in [
+            ("library.jsonl", Quantity::Displacement),
+            ("library-acceleration.jsonl", Quantity::Acceleration),
+        ] {
+            let library = SignatureLibrary::load(&dir.join(file)).unwrap();
+            let grid = Grid::new(&library);
+            let config = MatcherConfig::default();
+            let om = OrderModel::new(&library, &grid, &config).unwrap();
+            let op = OperatingPoint {
+                speed_rad_s: 15.0,
+                excitation_hz: 113.0,
+                force_n: 50.0,
+                quantity,
+            };
+            let at = om.at_op(&grid, &op).unwrap();
+            let mut g = crate::noise::Gaussian::new(4242);
+            let (nl, nd) = (grid.lengths.len(), grid.depths.len());
+            let entries = library.entries().len();
+            let mut checked = 0usize;
+            for q in 0..4 {
+                let e = (q * 701 + 37) % entries;
+                let vq: Vec<f64> = om.v[e].iter().map(|v| v.max(1e-30) * 4.0).collect();
+                let yq: Vec<f64> = om.y[e]
+                    .iter()
+                    .zip(&vq)
+                    .map(|(y, v)| y + v.sqrt() * g.sample())
+                    .collect();
+                let mask = om.compared(&yq, &op);
+                let (probe, run_start) = om.probe_order(&yq, &vq, &mask);
+                let (mut yi, mut vi) = (Vec::new(), Vec::new());
+                for &shape in &om.shapes {
+                    for a in 0..(nl - 1) * SEARCH_STEPS.0 + 1 {
+                        let (li, t) = search_step(a, nl, SEARCH_STEPS.0);
+                        for b in 0..(nd - 1) * SEARCH_STEPS.1 + 1 {
+                            let (di, u) = search_step(b, nd, SEARCH_STEPS.1);
+                            let corner = |dl: usize, dd: usize| {
+                                om.grid
+                                    .get(&(shape, di + dd, li + dl))
+                                    .and_then(|&c| at.yc[c].as_ref())
+                            };
+                            let (Some(c00), Some(c10), Some(c01), Some(c11)) =
+                                (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
+                            else {
+                                continue;
+                            };
+                            let cs = [c00, c10, c01, c11];
+                            let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
+                            let g2 = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
+                            let chi2 = om.point_chi2(
+                                &cs,
+                                &w,
+                                g2,
+                                (&yq, &vq),
+                                &mask,
+                                (&mut yi, &mut vi),
+                                f64::INFINITY,
+                            );
+                            let lb = om.cell_lower_bound(&cs, (&yq, &vq), &mask);
+                            assert!(lb <= chi2, "{file}: cell bound {lb} above the point's {chi2}");
+                            for bound in [chi2, chi2 * 1.5, chi2 * 10.0] {
+                                assert!(
+                                    probe.is_empty()
+                                        || !om.probe_exceeds(
+                                            &cs,
+                                            &w,
+                                            g2,
+                                            (&yq, &vq),
+                                            &probe,
+                                            &run_start,
+                                            bound
+                                        ),
+                                    "{file}: probe abandons a point of χ² {chi2} at {bound}"
+                                );
+                            }
+                            checked += 1;
+                        }
+                    }
+                }
+                // A refit's estimate from the terms formed once equals the one searched
+                // point by point: orders 2 and 3 left out, then 5.
+                let terms = om.point_terms(&grid, &at, &yq, &vq);
+                assert_eq!(terms.is_some(), quantity == Quantity::Displacement);
+                for left_out in [[2u32, 3], [5, 5]] {
+                    let y: Vec<f64> = (0..om.len())
+                        .map(|j| {
+                            if om.raw_block[om.block[j]] && left_out.contains(&om.order[j]) {
+                                f64::NAN
+                            } else {
+                                yq[j]
+                            }
+                        })
+                        .collect();
+                    let query = Query {
+                        y: &y,
+                        noise_var: &vq,
+                        rms: 1.0,
+                        detect: None,
+                    };
+                    let plain = om.estimate_at(&grid, &config, &query, &op, &at, None).unwrap();
+                    let summed = om
+                        .estimate_at(&grid, &config, &query, &op, &at, terms.as_ref())
+                        .unwrap();
+                    assert_eq!(format!("{plain:?}"), format!("{summed:?}"), "{file}");
+                }
+            }
+            assert!(checked > 30_000, "{checked}");
+        }
+    }
 }

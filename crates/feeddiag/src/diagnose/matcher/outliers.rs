@@ -56,8 +56,10 @@ pub(super) fn refit(
         return Ok(None);
     }
     let candidates = om.raw_orders();
-    // The classes at the operating point, the same for every refit.
+    // The classes at the operating point and every search point's terms, the same for
+    // every refit.
     let at = om.at_op(grid, op)?;
+    let terms = om.point_terms(grid, &at, query.y, query.noise_var);
     let mut y: Vec<f64> = query.y.to_vec();
     let mut tries = 0usize;
     for size in 1..=MAX_LEFT_OUT {
@@ -82,27 +84,7 @@ pub(super) fn refit(
                 rms: query.rms,
                 detect: query.detect,
             };
-            // A set that cannot beat the best so far is counted without its fit.
-            if let Some(b) = &best {
-                match cannot_win(om, grid, &q, op, &at, (b.0, b.1)) {
-                    Some(true) => {
-                        for &j in &comps {
-                            y[j] = query.y[j];
-                        }
-                        tries += 1;
-                        continue;
-                    }
-                    // Nothing left to compare: no candidate (as the fit's error).
-                    None => {
-                        for &j in &comps {
-                            y[j] = query.y[j];
-                        }
-                        continue;
-                    }
-                    Some(false) => {}
-                }
-            }
-            let e = om.estimate_at(grid, config, &q, op, &at);
+            let e = om.estimate_at(grid, config, &q, op, &at, terms.as_ref());
             for &j in &comps {
                 y[j] = query.y[j];
             }
@@ -133,57 +115,6 @@ pub(super) fn refit(
         }
     }
     Ok(None)
-}
-
-/// Whether the fit of query `q` cannot be kept over the best so far, of tail
-/// probability `best_p` and `χ²` `best_chi2` (the rule of [`refit`]: a greater
-/// probability, or an equal one and a smaller `χ²`), shown without the fit: its
-/// probability is at most `Q(dof, χ²)` of its `χ²`, which is the healthy entry's at `nu`
-/// degrees of freedom or its best point's at `nu − 2 −` (profiled blocks) (a fit at
-/// the wrong level has probability 0, still less). With no search point at or below
-/// the `χ²` at which the defect's probability falls under `best_p`
-/// ([`OrderModel::fit_floor`]), and the healthy entry's probability under it too, the
-/// fit cannot win; when both probabilities are 0 (as `best_p` then is), nor can it
-/// with a `χ²` not below `best_chi2`. `None`: nothing is left to compare (the fit
-/// would be an error).
-fn cannot_win(
-    om: &OrderModel,
-    grid: &Grid,
-    q: &Query<'_>,
-    op: &OperatingPoint,
-    at: &super::orders::AtOp,
-    (best_p, best_chi2): (f64, f64),
-) -> Option<bool> {
-    use crate::numeric::gamma::{chi2_isf, chi2_sf};
-    // The bound: where the defect fit's probability is below best_p (checked, not
-    // assumed from the inverse), else best_chi2 when that probability is 0 there.
-    let (nu, d2_healthy, _) = om.fit_floor(grid, q, op, at, f64::NAN)?;
-    let dof_defect = nu.saturating_sub(2 + om.profiled_blocks()).max(1) as f64;
-    let bound = if best_p > 0.0 {
-        let b = chi2_isf(dof_defect, best_p) * (1.0 + 1e-6);
-        if !(b.is_finite() && chi2_sf(dof_defect, b) < best_p) {
-            return Some(false);
-        }
-        b
-    } else {
-        if !(best_chi2.is_finite() && chi2_sf(dof_defect, best_chi2) == 0.0) {
-            return Some(false);
-        }
-        best_chi2
-    };
-    let p_healthy = chi2_sf(nu as f64, d2_healthy);
-    let healthy_loses = if best_p > 0.0 {
-        p_healthy < best_p
-    } else {
-        p_healthy == 0.0 && d2_healthy >= best_chi2
-    };
-    if !healthy_loses {
-        return Some(false);
-    }
-    let (_, _, below) = om.fit_floor(grid, q, op, at, bound)?;
-    // No point at or below the bound: every point's χ² is above it, so its
-    // probability is below best_p (or 0 with a χ² above best_chi2).
-    Some(!below)
 }
 
 /// Every increasing sequence of `size` indices below `n`, after `prefix`, into `out`.
