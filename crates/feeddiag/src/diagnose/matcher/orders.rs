@@ -550,8 +550,8 @@ impl OrderModel {
     /// The probe of [`OrderModel::probe_exceeds`] and each component's run start: every
     /// compared component, those where the record stands highest above its noise first
     /// (a point far from the record is abandoned after a few; one it does not abandon
-    /// is then summed in the order of [`OrderModel::point_chi2`], for its bits). Empty
-    /// for a model with profiled blocks.
+    /// is then summed in the order of [`OrderModel::point_chi2`], for its bits); in a
+    /// model with profiled blocks a fitted pair is one unit, by its first component.
     fn probe_order(&self, yq: &[f64], vq: &[f64], mask: &[bool]) -> (Vec<usize>, Vec<usize>) {
         let n = self.len();
         let run_start: Vec<usize> = (0..n)
@@ -562,16 +562,28 @@ impl OrderModel {
                 Some(*st)
             })
             .collect();
-        let probe: Vec<usize> = if self.profiled_blocks() == 0 {
-            let mut p: Vec<(usize, f64)> = (0..n.min(vq.len()))
-                .filter(|&j| mask[j] && yq[j].is_finite())
-                .map(|j| (j, yq[j] * yq[j] / vq[j].max(f64::MIN_POSITIVE)))
-                .collect();
-            p.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-            p.into_iter().map(|(j, _)| j).collect()
-        } else {
-            Vec::new()
-        };
+        // The probe's units: components, and for a model with profiled blocks their
+        // fitted pairs (by their first component), as `point_chi2_fitted` bounds them.
+        let fitted = self.profiled_blocks() > 0;
+        let m = n.min(vq.len());
+        let mut units: Vec<(usize, f64)> = Vec::new();
+        let mut j = 0;
+        while j < m {
+            let snr = |j: usize| yq[j] * yq[j] / vq[j].max(f64::MIN_POSITIVE);
+            if fitted && self.profiled[self.block[j]] && self.pair[j] && j + 1 < m {
+                if mask[j] && mask[j + 1] && yq[j].is_finite() && yq[j + 1].is_finite() {
+                    units.push((j, snr(j) + snr(j + 1)));
+                }
+                j += 2;
+                continue;
+            }
+            if mask[j] && yq[j].is_finite() {
+                units.push((j, snr(j)));
+            }
+            j += 1;
+        }
+        units.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        let probe: Vec<usize> = units.into_iter().map(|(j, _)| j).collect();
         (probe, run_start)
     }
 
@@ -632,9 +644,11 @@ impl OrderModel {
     /// then [`OrderModel::point_chi2`] would abandon it (`+∞`) too, for its terms are the
     /// same and every term is ≥ 0. The search asks it first, with the components in
     /// the order of the record's strength, so that a point far from the record is
-    /// abandoned after a few components rather than after most of them. For models without profiled
-    /// blocks (the path of [`OrderModel::point_chi2`] that forms the terms one by one);
-    /// `run_start[j]` is the first component of `j`'s run of its block.
+    /// abandoned after a few components rather than after most of them. In a model with
+    /// profiled blocks a fitted pair's term is its rotation-free bound
+    /// (`(|q| − |h|)² / max(v_re, v_im)`, `point_chi2_fitted`'s own), so the probe
+    /// exceeding the bound puts that function's bound above it too. `run_start[j]` is
+    /// the first component of `j`'s run of its block.
     #[allow(clippy::too_many_arguments)]
     fn probe_exceeds(
         &self,
@@ -647,11 +661,19 @@ impl OrderModel {
         bound: f64,
     ) -> bool {
         let n = self.len().min(vq.len());
-        let mut sum = 0.0;
-        for &j in probe {
+        let fitted = self.profiled_blocks() > 0;
+        // Component j and its variance, with the linearised phase term where the sum
+        // of the point has it.
+        let component = |j: usize| -> (f64, f64) {
             let (y, mut v) = mix(cs, w, (gl, gd), vq, j);
             let start = run_start[j];
-            if j != start && self.raw_block[self.block[j]] && self.power[j] == 0 {
+            let b = self.block[j];
+            let phase = if fitted {
+                !self.profiled[b]
+            } else {
+                self.raw_block[b] && self.power[j] == 0
+            };
+            if j != start && phase {
                 let s2 = linearised_s2(vq[start], mix(cs, w, (gl, gd), vq, start).0);
                 let partner = if (j - start) % 2 == 1 { j + 1 } else { j - 1 };
                 if partner < n {
@@ -662,12 +684,27 @@ impl OrderModel {
                     }
                 }
             }
-            let d = yq[j] - y;
-            if d.is_finite() {
-                sum += d * d / v.max(f64::MIN_POSITIVE);
-                if sum * (1.0 - 1e-12) > bound {
-                    return true;
+            (y, v)
+        };
+        let mut sum = 0.0;
+        for &j in probe {
+            if fitted && self.profiled[self.block[j]] && self.pair[j] && j + 1 < n {
+                // A fitted pair: its rotation-free bound, as `point_chi2_fitted`'s.
+                let ((y0, v0), (y1, v1)) = (component(j), component(j + 1));
+                let dq = yq[j].hypot(yq[j + 1]) - y0.hypot(y1);
+                let wmin = 1.0 / v0.max(v1).max(f64::MIN_POSITIVE);
+                if dq.is_finite() {
+                    sum += wmin * dq * dq;
                 }
+            } else {
+                let (y, v) = component(j);
+                let d = yq[j] - y;
+                if d.is_finite() {
+                    sum += d * d / v.max(f64::MIN_POSITIVE);
+                }
+            }
+            if sum * (1.0 - 1e-12) > bound {
+                return true;
             }
         }
         false
