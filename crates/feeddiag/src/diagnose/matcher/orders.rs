@@ -1750,7 +1750,8 @@ impl OrderModel {
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
-                    let probed = !skipped
+                    let probed = terms.is_none()
+                        && !skipped
                         && bound.is_finite()
                         && !probe.is_empty()
                         && self.probe_exceeds(
