@@ -603,9 +603,9 @@ impl OrderModel {
         let mask = vec![true; n];
         let (nl, nd) = (grid.lengths.len(), grid.depths.len());
         let steps = |nodes: usize, per: usize| if nodes > 1 { (nodes - 1) * per + 1 } else { 1 };
-        let mut terms = Vec::new();
+        let (mut terms, mut rows) = (Vec::new(), Vec::new());
         let (mut yi, mut vi) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for &shape in &self.shapes {
+        for (si, &shape) in self.shapes.iter().enumerate() {
             for a in 0..steps(nl, SEARCH_STEPS.0) {
                 let (li, t) = search_step(a, nl, SEARCH_STEPS.0);
                 for b in 0..steps(nd, SEARCH_STEPS.1) {
@@ -625,6 +625,7 @@ impl OrderModel {
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     // Every component and its variance (phase term included).
                     self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut yi, &mut vi), f64::INFINITY);
+                    rows.push((si, a, b));
                     terms.extend((0..n).map(|j| {
                         let d = yq.get(j).map_or(f64::NAN, |q| q - yi[j]);
                         if d.is_finite() {
@@ -636,7 +637,11 @@ impl OrderModel {
                 }
             }
         }
-        Some(PointTerms { n, terms })
+        Some(PointTerms {
+            n,
+            terms,
+            at: rows,
+        })
     }
 
     /// Whether the terms of the `probe` components alone already put a point's `χ²`
@@ -1390,6 +1395,8 @@ pub(super) struct AtOp {
 pub(super) struct PointTerms {
     n: usize,
     terms: Vec<f64>,
+    /// Each row's point: (shape index, length step, depth step).
+    at: Vec<(usize, usize, usize)>,
 }
 
 /// Search steps per node interval of length and of depth.
@@ -1672,7 +1679,6 @@ impl OrderModel {
         // needed.
         let (probe, run_start) = self.probe_order(yq, vq, &mask);
         let terms = terms.filter(|t| t.n == n && self.profiled_blocks() == 0);
-        let mut next_row = 0;
         let cells = nl.saturating_sub(1).max(1) * nd.saturating_sub(1).max(1);
         let mut cell_lb: Vec<Option<f64>> = vec![None; cells];
         // Each search step's length and depth (the same for every shape).
@@ -1699,7 +1705,42 @@ impl OrderModel {
                 }
             })
             .collect();
-        for (si, &shape) in shapes.iter().enumerate() {
+        if let Some(tt) = terms {
+            // The points of the search in its order, each `χ²` summed from its terms in
+            // the order of `point_chi2` over this query's compared components (its
+            // partial sums only grow, so it abandons exactly the points whose whole
+            // sum is above the bound): the loop below, without forming the points.
+            let mut shape_least = f64::INFINITY;
+            let mut last_shape = usize::MAX;
+            for (r, &(si, a, b)) in tt.at.iter().enumerate() {
+                if si != last_shape {
+                    shape_least = f64::INFINITY;
+                    last_shape = si;
+                }
+                let bound = cut95
+                    .max(least_so_far + config.interval_chi2.max(0.0))
+                    .max(shape_least);
+                let row = &tt.terms[r * tt.n..(r + 1) * tt.n];
+                let mut sum = 0.0;
+                for (j, &term) in row.iter().enumerate() {
+                    if mask[j] && !term.is_nan() {
+                        sum += term;
+                    }
+                }
+                let chi2 = if sum > bound { f64::INFINITY } else { sum };
+                least_so_far = least_so_far.min(chi2);
+                shape_least = shape_least.min(chi2);
+                points.push(SearchPoint {
+                    shape: shapes[si],
+                    length_mm: length_at[a],
+                    depth_mm: depth_at[b],
+                    d2: chi2,
+                });
+            }
+        }
+        // (Searched point by point without the terms.)
+        let searched: &[DefectShape] = if terms.is_some() { &[] } else { shapes };
+        for (si, &shape) in searched.iter().enumerate() {
             let mut shape_least = f64::INFINITY;
             cell_lb.iter_mut().for_each(|c| *c = None);
             for a in 0..steps(nl, LENGTH_STEPS) {
@@ -1737,8 +1778,7 @@ impl OrderModel {
                     // The whole cell's lower bound above the bound: the point would be
                     // abandoned (`+∞`) whatever its (t, u), so its sum is not formed.
                     let cell = di * nl.saturating_sub(1).max(1) + li;
-                    let skipped = terms.is_none()
-                        && bound.is_finite()
+                    let skipped = bound.is_finite()
                         && *cell_lb[cell]
                             .get_or_insert_with(|| self.cell_lower_bound(&cs, (yq, vq), &mask))
                             > bound;
@@ -1750,8 +1790,7 @@ impl OrderModel {
                     // pulls every estimate onto the nodes, where it vanishes: the median
                     // length error rose from 0.09 to 0.14 mm and the coverage fell from
                     // 93 % to 72 %.
-                    let probed = terms.is_none()
-                        && !skipped
+                    let probed = !skipped
                         && bound.is_finite()
                         && !probe.is_empty()
                         && self.probe_exceeds(
@@ -1763,25 +1802,7 @@ impl OrderModel {
                             &run_start,
                             bound,
                         );
-                    let chi2 = if let Some(tt) = terms {
-                        // The point's terms formed once for every refit: summed in the
-                        // order of `point_chi2` over this query's compared components
-                        // (its partial sums only grow, so it abandons exactly the points
-                        // whose whole sum is above the bound).
-                        let row = &tt.terms[next_row * tt.n..(next_row + 1) * tt.n];
-                        next_row += 1;
-                        let mut sum = 0.0;
-                        for (j, &term) in row.iter().enumerate() {
-                            if mask[j] && !term.is_nan() {
-                                sum += term;
-                            }
-                        }
-                        if sum > bound {
-                            f64::INFINITY
-                        } else {
-                            sum
-                        }
-                    } else if skipped || probed {
+                    let chi2 = if skipped || probed {
                         f64::INFINITY
                     } else {
                         self.point_chi2(
