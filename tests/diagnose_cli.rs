@@ -294,3 +294,45 @@ fn bad_input_exits_2_with_a_message() {
     );
     assert!(json(&ok)["env_bpfo_h1_db"].is_number());
 }
+
+/// A dead channel (a constant, or a few stuck values) gives features of rounding: crest
+/// factor 1, kurtosis 1. `features` says so, whole or in windows; a live signal does not.
+#[test]
+fn features_of_a_dead_channel_are_flagged() {
+    let dir = std::env::temp_dir().join(format!("feeddiag_dead_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let dead = dir.join("dead.csv");
+    let live = dir.join("live.csv");
+    let mut d = String::from("x\n");
+    let mut l = String::from("x\n");
+    for i in 0..20_000 {
+        d.push_str("0.001\n");
+        // A sine plus a deterministic irrational-step sequence: many distinct values.
+        let t = i as f64 / 10_000.0;
+        let v = (2.0 * std::f64::consts::PI * 97.0 * t).sin()
+            + ((i as f64 * 0.618_034) % 1.0 - 0.5) * 0.1;
+        l.push_str(&format!("{v}\n"));
+    }
+    std::fs::write(&dead, d).unwrap();
+    std::fs::write(&live, l).unwrap();
+    for extra in [&[][..], &["--window", "0.5"][..]] {
+        let mut args = vec!["features", "--fs", "10000"];
+        args.extend_from_slice(extra);
+        let out = run(&args, &dead);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("no signal") && err.contains("not a vibration"),
+            "{extra:?}: {err}"
+        );
+        let out = run(&args, &live);
+        assert!(out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("no signal"), "{extra:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -179,12 +179,25 @@ pub fn features_of_source(
     windowed(open, opts, w, hop.max(1))
 }
 
+/// The warning for samples without a usable signal ([`crate::diagnose::validity`]):
+/// their ratios (crest factor, kurtosis, ...) describe rounding or a rail, not vibration.
+fn no_signal_warning(why: &str) -> String {
+    format!("{why}; the features describe that, not a vibration")
+}
+
 /// A record analysed whole.
 fn whole(record: Record, opts: &SourceOptions) -> Result<SourceFeatures, SourceError> {
     crate::limits::check_window(
         &format!("a record of {} samples analysed whole", record.len()),
         record.len(),
     )?;
+    let mut record = record;
+    if let Some(issue) = crate::diagnose::validity::check_signal(&record.samples) {
+        record
+            .meta
+            .warnings
+            .push(no_signal_warning(&issue.describe()));
+    }
     let mut ex = FeatureExtractor::for_record(opts.config.clone(), &record)?;
     let features = ex.extract(&record)?;
     let analysis = ex.last_analysis().clone();
@@ -254,6 +267,9 @@ fn windowed(
     let mut seen = 0u64;
     let mut next_start = 0u64;
     let mut vec: Option<FeatureVector> = None;
+    // Windows without a usable signal: how many, and the first (index and why).
+    let mut dead = 0u64;
+    let mut no_signal: Option<(u64, String)> = None;
     loop {
         buf.clear();
         if src.read_chunk(&mut buf, CHUNK)? == 0 {
@@ -278,6 +294,10 @@ fn windowed(
                         &meta.units,
                     )?),
                 };
+                if let Some(issue) = crate::diagnose::validity::check_signal(&win.samples) {
+                    no_signal.get_or_insert_with(|| (windows, issue.describe()));
+                    dead += 1;
+                }
                 let a = e.analyse(&win)?;
                 if let Some(sp) = &mut spectra {
                     sp.add(&win.samples, a)?;
@@ -314,6 +334,11 @@ fn windowed(
         });
     }
     meta.warnings.extend(src.warnings().iter().cloned());
+    if let Some((k, why)) = &no_signal {
+        meta.warnings.push(no_signal_warning(&format!(
+            "{dead} of {windows} windows without a usable signal (the first, window {k}: {why})"
+        )));
+    }
     let (Some(e), Some(mut v), Some(analysis)) = (ex, vec, first) else {
         // Shorter than one window: the record whole (it fits: it is shorter than w).
         drop(src);

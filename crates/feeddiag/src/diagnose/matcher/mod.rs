@@ -351,7 +351,7 @@ pub enum MatchError {
         library: Quantity,
     },
     /// A record of another length or rate than the library's window.
-    #[error("the window has {got} samples at {rate} Hz; the library's entries are windows of {expected} samples at {library_rate} Hz")]
+    #[error("the window has {got} sample{} at {rate} Hz; the library's entries are windows of {expected} samples at {library_rate} Hz{}", if *got == 1 { "" } else { "s" }, if got < expected { " (a shorter record cannot be matched against them)" } else { "" })]
     Window {
         /// Samples given.
         got: usize,
