@@ -168,3 +168,27 @@ fn bad_input_exits_2_with_a_message() {
         assert!(!out.exists(), "{args:?} left an output file");
     }
 }
+
+/// `version` names the engine and the version of the library format the shipped library
+/// carries (a user with a library of another version can tell which engine reads it).
+#[test]
+fn version_names_the_file_formats() {
+    let (code, out, err) = feeddiag(&["version"]);
+    assert_eq!(code, 0, "{err}");
+    let lib =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("signatures/liu2023/library.jsonl");
+    let mut first = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(std::fs::File::open(lib).unwrap()),
+        &mut first,
+    )
+    .unwrap();
+    let header: serde_json::Value = serde_json::from_str(&first).unwrap();
+    let want = format!(
+        "{} version {}",
+        header["format"].as_str().unwrap(),
+        header["format_version"]
+    );
+    assert!(out.contains(&want), "expected '{want}' in: {out}");
+    assert!(out.starts_with("feeddiag "), "{out}");
+}

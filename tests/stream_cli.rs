@@ -330,6 +330,9 @@ fn bad_streams_exit_2() {
         .flat_map(|v| v.to_le_bytes())
         .collect();
     expect(&with(&["--fs", "1000"]), &nan, "sample 2");
+    // The stream is named once ("record 'stdin': ...", not "stdin: record 'stdin': ...").
+    let err = String::from_utf8_lossy(&piped(&with(&["--fs", "1000"]), &nan).stderr).to_string();
+    assert_eq!(err.matches("stdin").count(), 1, "{err}");
     expect(&with(&["--fs", "1000"]), &[], "no samples");
     expect(&with(&["--fs", "1000"]), &[0u8; 40], "expected at least 64");
     expect(&with(&[]), &[0u8; 40], "--fs");

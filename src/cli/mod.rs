@@ -206,7 +206,27 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bearings(a) => bearings::run(&a),
         Command::Stream(a) => stream::run(&a),
         Command::Version => {
+            use feeddiag::{documents, io::mcap_write, library};
             outln!("feeddiag {}", env!("CARGO_PKG_VERSION"))?;
+            outln!(
+                "signature library: {} version {}",
+                library::format::FORMAT,
+                library::FORMAT_VERSION
+            )?;
+            outln!(
+                "library build journal: {}",
+                library::journal::JOURNAL_FORMAT
+            )?;
+            outln!(
+                "MCAP vibration blocks: schema {}, record metadata {}",
+                mcap_write::VIBRATION_SCHEMA_NAME,
+                mcap_write::RECORD_METADATA_NAME
+            )?;
+            outln!(
+                "diagnosis documents: schemas {} and {}",
+                documents::DIAGNOSIS_SCHEMA_NAME,
+                documents::SUMMARY_SCHEMA_NAME
+            )?;
             Ok(())
         }
         Command::Convert(args) => convert::run(&args),

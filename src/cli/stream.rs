@@ -327,6 +327,8 @@ fn pump<E: WindowEstimator>(
     }
     emit(&mut out, &last)?;
     match failure {
+        // A read error names the stream already ("record 'stdin': ...").
+        Some(e) if super::error_text(&e).contains("'stdin'") => Err(e),
         Some(e) => Err(e.context("stdin")),
         None => Ok(()),
     }
