@@ -1187,3 +1187,84 @@ fn class8_units_levels_and_cut_files() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// The shipped library with entry line `line` (2 = the first entry) passed through `edit`,
+/// and the entries' checksum recomputed as a deliberate editor would (the header's own
+/// checksum dropped: a library without one is still read).
+fn edited_entry(dir: &Path, name: &str, line: usize, edit: impl Fn(&str) -> String) -> PathBuf {
+    let text = std::fs::read_to_string(repo("signatures/liu2023/library.jsonl")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let new = edit(&lines[line - 1]);
+    assert_ne!(new, lines[line - 1], "the edit changed nothing");
+    lines[line - 1] = new;
+    let body: String = lines[1..].iter().map(|l| format!("{l}\n")).collect();
+    let crc = format!("{:08x}", crc32fast::hash(body.as_bytes()));
+    let mut head: serde_json::Value = serde_json::from_str(&lines[0]).unwrap();
+    let obj = head.as_object_mut().unwrap();
+    obj.remove("header_crc32");
+    obj.insert("entries_crc32".into(), serde_json::Value::String(crc));
+    let p = dir.join(name);
+    std::fs::write(&p, format!("{head}\n{body}")).unwrap();
+    p
+}
+
+/// An entry whose inputs are not the grid point its index names — a length edited, a
+/// shape swapped, a line pasted from another library, each with the checksums made to
+/// agree — is refused on load, naming the line and the field; the untouched library with
+/// its checksum recomputed the same way is accepted (the check is of the entry, not of
+/// the edit).
+#[test]
+fn class9_library_entries_off_the_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let record = repo("signatures/liu2023/examples/half-sine_4.3mm.mcap");
+    // Line 20 is a defect entry (lines 2–10 are the healthy entries: 3 speeds × 3 excitations).
+    let text = std::fs::read_to_string(repo("signatures/liu2023/library.jsonl")).unwrap();
+    let entry: serde_json::Value = serde_json::from_str(text.lines().nth(19).unwrap()).unwrap();
+    let length = entry["length_mm"].as_f64().unwrap();
+    let shape = entry["shape"].as_str().unwrap().to_string();
+    assert_ne!(shape, "none", "line 20 is a defect entry");
+    let same = edited_entry(d, "same.jsonl", 20, |l| {
+        l.replace("\"index\":", "\"index\": ")
+    });
+    accepted(d, &["diagnose", s(&record), "--library", s(&same)], None);
+    let longer = edited_entry(d, "length.jsonl", 20, |l| {
+        l.replacen(
+            &format!("\"length_mm\":{}", entry["length_mm"]),
+            &format!("\"length_mm\":{}", length + 0.5),
+            1,
+        )
+    });
+    refused(
+        d,
+        &["diagnose", s(&record), "--library", s(&longer)],
+        None,
+        &["length.jsonl", "line 20", "length_mm", "grid point"],
+    );
+    let other = if shape == "triangle" {
+        "rectangle"
+    } else {
+        "triangle"
+    };
+    let swapped = edited_entry(d, "shape.jsonl", 20, |l| {
+        l.replacen(
+            &format!("\"shape\":\"{shape}\""),
+            &format!("\"shape\":\"{other}\""),
+            1,
+        )
+    });
+    refused(
+        d,
+        &[
+            "eval",
+            "--library",
+            s(&swapped),
+            "--cases",
+            "2",
+            "--healthy",
+            "2",
+        ],
+        None,
+        &["shape.jsonl", "line 20", "shape"],
+    );
+}

@@ -358,7 +358,7 @@ fn read_line_bounded(
 /// Check that a header agrees with its own grid and machine (the fields derived from
 /// them), and that its window and entries fit in memory: a header edited by hand (say
 /// `window_samples = 1e12`) is refused before anything is sized by it.
-fn check_header(path: &Path, h: &Header) -> Result<(), LibraryError> {
+fn check_header(path: &Path, h: &Header) -> Result<Grid, LibraryError> {
     let bad = |message: String| LibraryError::BadHeader {
         path: path.to_path_buf(),
         message,
@@ -437,10 +437,11 @@ fn check_header(path: &Path, h: &Header) -> Result<(), LibraryError> {
         h.window_samples,
     )
     .map_err(|e| bad(e.to_string()))?;
-    Ok(())
+    Ok(grid)
 }
 
-fn parse_header(path: &Path, line: &str) -> Result<Header, LibraryError> {
+/// The header and the grid it states (checked against each other).
+fn parse_header(path: &Path, line: &str) -> Result<(Header, Grid), LibraryError> {
     let bad = |message: String| LibraryError::BadHeader {
         path: path.to_path_buf(),
         message,
@@ -476,8 +477,8 @@ fn parse_header(path: &Path, line: &str) -> Result<Header, LibraryError> {
             });
         }
     }
-    check_header(path, &h)?;
-    Ok(h)
+    let grid = check_header(path, &h)?;
+    Ok((h, grid))
 }
 
 /// Read only the header of a library file, and the file's size in bytes.
@@ -493,7 +494,7 @@ pub fn read_header(path: &Path) -> Result<(Header, u64), LibraryError> {
     let mut r = std::io::BufReader::new(file);
     let mut first = Vec::new();
     let line = first_line(path, &mut r, &mut first)?;
-    Ok((parse_header(path, line)?, size))
+    Ok((parse_header(path, line)?.0, size))
 }
 
 /// The first line of a library (its header), at most [`MAX_HEADER_LINE_BYTES`].
@@ -543,7 +544,7 @@ pub fn parse_reader(
     mut r: impl std::io::BufRead,
 ) -> Result<(Header, Vec<EntryLine>), LibraryError> {
     let mut buf = Vec::new();
-    let header = parse_header(path, first_line(path, &mut r, &mut buf)?)?;
+    let (header, grid) = parse_header(path, first_line(path, &mut r, &mut buf)?)?;
     let bad = |line: usize, message: String| LibraryError::BadEntry {
         path: path.to_path_buf(),
         line,
@@ -552,6 +553,7 @@ pub fn parse_reader(
     let mut crc = crc32fast::Hasher::new();
     let mut lines = Vec::with_capacity(header.entries);
     let mut prev: Option<usize> = None;
+    let mut off: Option<LibraryError> = None;
     let nfeat = header.features.len();
     loop {
         let line_no = lines.len() + 2;
@@ -610,6 +612,10 @@ pub fn parse_reader(
                 ),
             ));
         }
+        // Reported after the checksum: damage is the likelier cause and says more.
+        if off.is_none() {
+            off = off_grid(&grid, &header, &e).map(|field| bad(line_no, field));
+        }
         prev = Some(e.index);
         lines.push(e);
     }
@@ -630,7 +636,59 @@ pub fn parse_reader(
             found,
         });
     }
+    if let Some(e) = off {
+        return Err(e);
+    }
     Ok((header, lines))
+}
+
+/// Where entry `e` is not the grid point its index names: the field, its value and the
+/// grid's (an entry edited or pasted from another library, its checksum recomputed).
+fn off_grid(grid: &Grid, header: &Header, e: &EntryLine) -> Option<String> {
+    let at = grid.locate(e.index);
+    let (node, speed) = grid.cell(at.cell);
+    let expected = [
+        ("depth_mm", e.depth_mm, node.depth_mm),
+        ("length_mm", e.length_mm, node.length_mm),
+        ("width_mm", e.width_mm, node.width_mm),
+        ("speed_rad_s", e.speed_rad_s, speed),
+        (
+            "excitation_hz",
+            e.excitation_hz,
+            grid.excitations_hz[at.excitation],
+        ),
+        ("force_n", e.force_n, grid.forces_n[at.force]),
+    ];
+    let say = |field: &str, got: String, want: String| {
+        format!(
+            "{field} is {got}, but grid point {} of the header's grid has {want} (the entry was altered or is of another library)",
+            e.index
+        )
+    };
+    if e.shape != node.shape {
+        return Some(say(
+            "shape",
+            e.shape.name().into(),
+            node.shape.name().into(),
+        ));
+    }
+    if let Some((field, got, want)) = expected.into_iter().find(|&(_, got, want)| got != want) {
+        return Some(say(field, got.to_string(), want.to_string()));
+    }
+    if let Some(sh) = header.shard.filter(|sh| !sh.contains(at.cell)) {
+        return Some(format!(
+            "grid point {} (cell {}) is not of shard {sh} (the entry is of another shard)",
+            e.index, at.cell
+        ));
+    }
+    if e.quantity != header.quantity {
+        return Some(say(
+            "quantity",
+            e.quantity.name().into(),
+            header.quantity.name().into(),
+        ));
+    }
+    None
 }
 
 /// Open and parse a library file ([`parse_reader`]); its size in bytes too.
