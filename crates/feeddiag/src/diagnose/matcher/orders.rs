@@ -595,7 +595,13 @@ impl OrderModel {
     /// hypothesis' and the noise's), so each refit's `χ²` of a point is the sum of its
     /// other terms, formed in the order of [`OrderModel::point_chi2`] — the same bits.
     /// `None` for a model with profiled blocks (a fitted rotation couples the terms).
-    pub(super) fn point_terms(&self, grid: &Grid, at: &AtOp, yq: &[f64], vq: &[f64]) -> Option<PointTerms> {
+    pub(super) fn point_terms(
+        &self,
+        grid: &Grid,
+        at: &AtOp,
+        yq: &[f64],
+        vq: &[f64],
+    ) -> Option<PointTerms> {
         if self.profiled_blocks() > 0 {
             return None;
         }
@@ -613,7 +619,9 @@ impl OrderModel {
                     let corner = |dl: usize, dd: usize| -> Option<&ClassAt> {
                         let l = (li + dl).min(nl - 1);
                         let d = (di + dd).min(nd - 1);
-                        self.grid.get(&(shape, d, l)).and_then(|&c| at.yc[c].as_ref())
+                        self.grid
+                            .get(&(shape, d, l))
+                            .and_then(|&c| at.yc[c].as_ref())
                     };
                     let (Some(c00), Some(c10), Some(c01), Some(c11)) =
                         (corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1))
@@ -624,7 +632,15 @@ impl OrderModel {
                     let w = [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
                     let (gl, gd) = (4.0 * (t * (1.0 - t)).powi(2), 4.0 * (u * (1.0 - u)).powi(2));
                     // Every component and its variance (phase term included).
-                    self.point_chi2(&cs, &w, (gl, gd), (yq, vq), &mask, (&mut yi, &mut vi), f64::INFINITY);
+                    self.point_chi2(
+                        &cs,
+                        &w,
+                        (gl, gd),
+                        (yq, vq),
+                        &mask,
+                        (&mut yi, &mut vi),
+                        f64::INFINITY,
+                    );
                     rows.push((si, a, b));
                     terms.extend((0..n).map(|j| {
                         let d = yq.get(j).map_or(f64::NAN, |q| q - yi[j]);
@@ -637,11 +653,7 @@ impl OrderModel {
                 }
             }
         }
-        Some(PointTerms {
-            n,
-            terms,
-            at: rows,
-        })
+        Some(PointTerms { n, terms, at: rows })
     }
 
     /// Whether the terms of the `probe` components alone already put a point's `χ²`
@@ -730,7 +742,12 @@ impl OrderModel {
     /// relative 1e-12 for the rounding of the point's own sums, and the whole by 1e-9:
     /// a cell whose bound exceeds the search's cut holds only points that
     /// [`OrderModel::point_chi2`] would abandon, so skipping it changes nothing.
-    fn cell_lower_bound(&self, cs: &[&ClassAt; 4], (yq, vq): (&[f64], &[f64]), mask: &[bool]) -> f64 {
+    fn cell_lower_bound(
+        &self,
+        cs: &[&ClassAt; 4],
+        (yq, vq): (&[f64], &[f64]),
+        mask: &[bool],
+    ) -> f64 {
         let n = self.len().min(vq.len());
         let fitted_path = self.profiled_blocks() > 0;
         // Per component: (least, largest) corner value, and the variance's upper bound
@@ -822,7 +839,9 @@ impl OrderModel {
                             }
                         };
                         let hmin = gap(a0, a1).hypot(gap(b0, b1)) * (1.0 - REL);
-                        let d = (q * (1.0 - REL) - hmax).max(hmin - q * (1.0 + REL)).max(0.0);
+                        let d = (q * (1.0 - REL) - hmax)
+                            .max(hmin - q * (1.0 + REL))
+                            .max(0.0);
                         let v = (var_ub(j) + phase(j)).max(var_ub(j + 1) + phase(j + 1));
                         let v = (v * (1.0 + REL)).max(f64::MIN_POSITIVE);
                         if d.is_finite() && v.is_finite() {
@@ -1698,8 +1717,7 @@ impl OrderModel {
                 if nd > 1 {
                     let di = (b / DEPTH_STEPS).min(nd - 2);
                     let u = (b as f64 / DEPTH_STEPS as f64) - di as f64;
-                    (grid.depths[di].ln() + u * (grid.depths[di + 1] / grid.depths[di]).ln())
-                        .exp()
+                    (grid.depths[di].ln() + u * (grid.depths[di + 1] / grid.depths[di]).ln()).exp()
                 } else {
                     grid.depths[0]
                 }
@@ -1743,7 +1761,7 @@ impl OrderModel {
         for (si, &shape) in searched.iter().enumerate() {
             let mut shape_least = f64::INFINITY;
             cell_lb.iter_mut().for_each(|c| *c = None);
-            for a in 0..steps(nl, LENGTH_STEPS) {
+            for (a, &length_mm) in length_at.iter().enumerate() {
                 let (li, t) = if nl > 1 {
                     (
                         (a / LENGTH_STEPS).min(nl - 2),
@@ -1752,7 +1770,7 @@ impl OrderModel {
                 } else {
                     (0, 0.0)
                 };
-                for b in 0..steps(nd, DEPTH_STEPS) {
+                for (b, &depth_mm) in depth_at.iter().enumerate() {
                     let (di, u) = if nd > 1 {
                         (
                             (b / DEPTH_STEPS).min(nd - 2),
@@ -1817,7 +1835,6 @@ impl OrderModel {
                     };
                     least_so_far = least_so_far.min(chi2);
                     shape_least = shape_least.min(chi2);
-                    let (length_mm, depth_mm) = (length_at[a], depth_at[b]);
                     points.push(SearchPoint {
                         shape,
                         length_mm,
@@ -2125,7 +2142,10 @@ mod search_bound_tests {
                                 f64::INFINITY,
                             );
                             let lb = om.cell_lower_bound(&cs, (&yq, &vq), &mask);
-                            assert!(lb <= chi2, "{file}: cell bound {lb} above the point's {chi2}");
+                            assert!(
+                                lb <= chi2,
+                                "{file}: cell bound {lb} above the point's {chi2}"
+                            );
                             for bound in [chi2, chi2 * 1.5, chi2 * 10.0] {
                                 assert!(
                                     probe.is_empty()
@@ -2165,7 +2185,9 @@ mod search_bound_tests {
                         rms: 1.0,
                         detect: None,
                     };
-                    let plain = om.estimate_at(&grid, &config, &query, &op, &at, None).unwrap();
+                    let plain = om
+                        .estimate_at(&grid, &config, &query, &op, &at, None)
+                        .unwrap();
                     let summed = om
                         .estimate_at(&grid, &config, &query, &op, &at, terms.as_ref())
                         .unwrap();
