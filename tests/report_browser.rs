@@ -365,7 +365,8 @@ fn reports_render_in_chromium_without_network() {
     );
     let html = std::fs::read_to_string(&example).unwrap();
     for part in [
-        "Defect: half-sine",
+        // The example's shapes share too evenly for one to be named (share 0.40 < 2/3).
+        "Defect: shape undetermined (half-sine most likely",
         "χ² profile",
         "order lines",
         "Provenance",

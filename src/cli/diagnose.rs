@@ -424,6 +424,7 @@ pub fn run(args: &Args) -> Result<()> {
         };
         let record = RecordView {
             overview: sink.overview,
+            start_time_s: meta.start_time_s,
             window,
         };
         let html = rpt::bearing_html(&rpt::BearingReport {
@@ -672,9 +673,8 @@ fn run_library(args: &Args, lib_path: &std::path::Path) -> Result<()> {
             "no good match in the library".to_string()
         } else if e.defect {
             format!(
-                "{} defect (shape share {:.2}), length {:.1} mm [{:.1}, {:.1}], depth {:.4} mm [{:.4}, {:.4}]{}",
-                e.shape,
-                e.shape_share,
+                "defect: {}, length {:.1} mm [{:.1}, {:.1}], depth {:.4} mm [{:.4}, {:.4}]{}",
+                e.shape_phrase(),
                 e.length_mm.estimate,
                 e.length_mm.low,
                 e.length_mm.high,
@@ -798,6 +798,7 @@ fn library_report_html(r: &LibraryReportInputs<'_>) -> Result<String> {
     };
     let record = RecordView {
         overview: r.sink.overview.clone(),
+        start_time_s: r.meta.start_time_s,
         window,
     };
     Ok(rpt::library_html(&rpt::LibraryReport {

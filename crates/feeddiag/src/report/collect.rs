@@ -218,6 +218,9 @@ impl BearingView {
 pub struct RecordView {
     /// The waveform's overview.
     pub overview: Overview,
+    /// Time of the record's first sample, s (the file's start time: the overview's
+    /// origin, on the windows' clock).
+    pub start_time_s: f64,
     /// The representative window (the samples the spectrum is of).
     pub window: Record,
 }

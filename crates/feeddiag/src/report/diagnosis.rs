@@ -95,7 +95,9 @@ fn fmt_interval(i: &crate::diagnose::matcher::Interval, digits: usize) -> String
 /// The waveform overview.
 fn waveform_chart(record: &RecordView) -> Result<Chart, &'static str> {
     let meta = &record.window.meta;
-    let pts = record.overview.polyline(meta.sample_rate_hz, 0.0);
+    let pts = record
+        .overview
+        .polyline(meta.sample_rate_hz, record.start_time_s);
     if pts.is_empty() {
         return Err("no samples");
     }
@@ -689,10 +691,7 @@ pub fn library_html(r: &LibraryReport<'_>) -> String {
     } else if e.no_match {
         ("unknown", "No good match in the library".to_string())
     } else if e.defect {
-        (
-            "defect",
-            format!("Defect: {} (shape share {:.2})", e.shape, e.shape_share),
-        )
+        ("defect", format!("Defect: {}", e.shape_phrase()))
     } else {
         ("healthy", "Healthy: no defect detected".to_string())
     };
@@ -938,4 +937,46 @@ pub fn bearing_html(r: &BearingReport<'_>) -> String {
     );
     provenance_section(&mut page, r.provenance);
     page.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::collect::Overview;
+    use super::*;
+    use crate::record::{Record, RecordMeta};
+
+    /// A file whose clock starts at 0.5 s (the MCAP examples: the settle is cut off):
+    /// the waveform and the representative window are drawn on one clock, the window
+    /// inside the record.
+    #[test]
+    fn waveform_and_window_share_the_file_clock() {
+        let fs = 10_000.0;
+        let mut overview = Overview::new(256);
+        overview.push(&vec![0.0; 30_000]);
+        let mut meta = RecordMeta::new(fs, "x");
+        meta.start_time_s = 2.5;
+        let view = RecordView {
+            overview,
+            start_time_s: 0.5,
+            window: Record::new(vec![0.0; 10_000], meta),
+        };
+        let chart = waveform_chart(&view).unwrap();
+        let (mut t_min, mut t_max, mut span) = (f64::INFINITY, f64::NEG_INFINITY, None);
+        for layer in &chart.layers {
+            match layer {
+                Layer::Line { points, .. } => {
+                    for &(t, _) in points {
+                        t_min = t_min.min(t);
+                        t_max = t_max.max(t);
+                    }
+                }
+                Layer::Span { from, to, .. } => span = Some((*from, *to)),
+                _ => {}
+            }
+        }
+        let (from, to) = span.unwrap();
+        assert!((0.5..0.51).contains(&t_min), "waveform starts at {t_min}");
+        assert!((3.49..=3.5).contains(&t_max), "waveform ends at {t_max}");
+        assert_eq!((from, to), (2.5, 3.5));
+    }
 }

@@ -500,6 +500,31 @@ fn f64_is_nan(x: &f64) -> bool {
     x.is_nan()
 }
 
+/// A shape is named only when its share is at least this: twice as likely as every other
+/// shape together (the shares are relative likelihoods under equal priors). Below it the
+/// record says "defect" and how large, not which profile.
+pub const SHAPE_DETERMINED_SHARE: f64 = 2.0 / 3.0;
+
+impl Estimate {
+    /// The defect's shape, or `None` when the shares do not single one out
+    /// ([`SHAPE_DETERMINED_SHARE`]) or there is no defect.
+    pub fn determined_shape(&self) -> Option<&'static str> {
+        (self.defect && self.shape_share >= SHAPE_DETERMINED_SHARE).then_some(self.shape)
+    }
+
+    /// The defect's shape for people: `rectangle (shape share 0.91)`, or `shape
+    /// undetermined (half-sine most likely, share 0.40)`.
+    pub fn shape_phrase(&self) -> String {
+        match self.determined_shape() {
+            Some(shape) => format!("{shape} (shape share {:.2})", self.shape_share),
+            None => format!(
+                "shape undetermined ({} most likely, share {:.2})",
+                self.shape, self.shape_share
+            ),
+        }
+    }
+}
+
 impl WindowEstimate for Estimate {
     fn class(&self) -> &str {
         if self.no_match {
