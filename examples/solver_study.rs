@@ -29,7 +29,8 @@ fn main() {
         cases.push(("defect", Problem::liu2023(vec![Defect::liu2023_default()])));
     }
     // Optional overrides of the operating point and the defect (environment):
-    // FREQ (Hz), FORCE (N), SPEED (rad/s), DEPTH (mm), SHAPE (rectangle|triangle|half-sine).
+    // FREQ (Hz), FORCE (N), SPEED (rad/s), DEPTH (mm), SHAPE (rectangle|triangle|half-sine),
+    // RACE (inner|outer).
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     for (_, p) in cases.iter_mut() {
         if let Some(v) = env("FREQ") {
@@ -44,6 +45,9 @@ fn main() {
         for d in p.defects.iter_mut() {
             if let Some(v) = env("DEPTH") {
                 d.depth_mm = v;
+            }
+            if std::env::var("RACE").as_deref() == Ok("inner") {
+                d.race = feeddiag::defect::Race::Inner;
             }
             match std::env::var("SHAPE").as_deref() {
                 Ok("rectangle") => d.shape = feeddiag::defect::Shape::Rectangle,

@@ -4,7 +4,7 @@
 //! References are independent of the runs they check: a much tighter adaptive solve, a
 //! closed-form energy, and the spectrum of the healthy machine.
 
-use feeddiag::defect::{Defect, Shape};
+use feeddiag::defect::{Defect, Race, Row, Shape};
 use feeddiag::model::{FeedSystem, Problem};
 use feeddiag::simulate::{simulate, SimulationSpec, Trajectory};
 use feeddiag::solve::{integrate, Method, Sampling, SolverOptions};
@@ -307,9 +307,15 @@ fn etd4_is_fourth_order_on_the_healthy_case() {
 }
 
 /// The exponential method's tolerance at which its global error is no worse than
-/// DOPRI5's at rtol 1e-6 (with the step bounds of `solve/etd.rs`). Not 1e-5: the
-/// rectangle at 50 rad/s below has an error cliff between 1.1e-5 (2.3e-6) and 1.2e-5
-/// (1.2e-5, twice DOPRI5's), so the tolerance keeps a margin of 1.7 from it.
+/// DOPRI5's at rtol 1e-6 (with the step bounds of `solve/etd.rs`). The rectangle at
+/// 50 rad/s below had an error cliff between rtol 1.1e-5 (2.3e-6) and 1.2e-5 (1.2e-5): one
+/// long step accepted right after a breakpoint. With the first step after a breakpoint
+/// bounded (`POST_BREAKPOINT_LAMBDA_H`) its error grows smoothly with rtol (1.2, 3.2, 4.3,
+/// 5.8, 9.9 ×1e-6 at rtol 0.7, 1.1, 1.2, 1.5, 2 ×1e-5, against DOPRI5's 5.6e-6). 1e-5
+/// then held at the seven points used to choose, but not at the first held-out point
+/// below (an inner-race triangle, 3.4e-6 against 3.1e-6), so the tolerance stays at 7e-6:
+/// margins (DOPRI5's error over ETD4's) of 1.8–26 at all ten points (`cargo test --release
+/// --test model_numerics -- --nocapture` prints both errors at each).
 const ETD_RTOL: f64 = 7e-6;
 
 /// ETD4 at [`ETD_RTOL`] against DOPRI5 at 1e-6: the global error in x (of max|x|, against
@@ -323,6 +329,14 @@ fn etd_no_worse_than_dopri5(p: &Problem, duration: f64) {
     ) / scale;
     let t = run(p, &spec(etd(ETD_RTOL), 0.0, duration, 10_000.0));
     let e_etd = max_abs_diff(t.x(), reference.x()) / scale;
+    eprintln!(
+        "{:?}, {} rad/s, {} N at {} Hz: ETD4 {e_etd:.2e} ({} RHS), DOPRI5 {e_dp:.2e}",
+        p.defects.first().map(|d| (d.shape, d.race, d.depth_mm)),
+        p.operating.motor_speed_rad_s,
+        p.operating.force_n,
+        p.operating.excitation_hz,
+        t.stats.rhs_evaluations
+    );
     assert!(
         e_etd <= e_dp,
         "{:?}, {} rad/s, {} N at {} Hz: ETD4 {e_etd:e} vs DOPRI5 {e_dp:e} ({:?})",
@@ -380,6 +394,33 @@ fn etd4_is_as_accurate_as_dopri5_elsewhere() {
         operating(Problem::liu2023(vec![tri]), 30.0, 50.0, 300.0),
         operating(Problem::liu2023(vec![rect]), 50.0, 30.0, 200.0),
         operating(Problem::liu2023(vec![]), 10.0, 200.0, 80.0),
+    ] {
+        etd_no_worse_than_dopri5(&p, 0.5);
+    }
+}
+
+/// Operating points written down before they were first run, in issue 16's fourth solver
+/// pass: a 2 µm triangle on the inner race at 20 rad/s, 80 N at 150 Hz; a 10 µm rectangle
+/// at 8 rad/s, 60 N at 350 Hz; a 20 µm half-sine on the right row at 12 rad/s, 100 N at
+/// 250 Hz. The first two were run to check a tolerance of 1e-5 chosen on the points above:
+/// the inner-race triangle refused it (3.4e-6 against DOPRI5's 3.1e-6; 1.6e-6 at 7e-6), so
+/// ETD_RTOL stayed at 7e-6. The third was added after that and not used for any choice.
+#[test]
+fn etd4_is_as_accurate_as_dopri5_held_out() {
+    let mut inner = Defect::liu2023_default();
+    inner.shape = Shape::Triangle;
+    inner.depth_mm = 0.002;
+    inner.race = Race::Inner;
+    let mut rect = Defect::liu2023_default();
+    rect.shape = Shape::Rectangle;
+    rect.depth_mm = 0.01;
+    let mut right = Defect::liu2023_default();
+    right.depth_mm = 0.02;
+    right.row = Row::Right;
+    for p in [
+        operating(Problem::liu2023(vec![inner]), 20.0, 80.0, 150.0),
+        operating(Problem::liu2023(vec![rect]), 8.0, 60.0, 350.0),
+        operating(Problem::liu2023(vec![right]), 12.0, 100.0, 250.0),
     ] {
         etd_no_worse_than_dopri5(&p, 0.5);
     }

@@ -169,7 +169,7 @@ impl FeedSystem {
         mut f: F,
     ) {
         let phase = d.omega * piece_time - d.theta0;
-        let mut psi_min = phase.rem_euclid(self.pitch);
+        let mut psi_min = rem_pitch(phase, self.pitch);
         if psi_min >= self.pitch {
             psi_min -= self.pitch;
         }
@@ -373,6 +373,24 @@ impl FeedSystem {
     }
 }
 
+/// `x.rem_euclid(y)` for y > 0, bit for bit, without the software `fmod` in the common
+/// case: for x > 0 and q = ⌊x/y⌋ the remainder x − q·y is exactly representable (as fmod's
+/// result always is), so one fused multiply–add gives it exactly; a q that the division
+/// rounded to the neighbouring integer puts the result outside [0, y), and then (and for
+/// x ≤ 0, a signed zero included, or a non-finite x) `rem_euclid` itself is used. The DOPRI5 output, from which
+/// the shipped libraries are built, is therefore unchanged.
+#[inline]
+fn rem_pitch(x: f64, y: f64) -> f64 {
+    if x > 0.0 && x < 1e15 * y {
+        let q = (x / y).floor();
+        let r = (-q).mul_add(y, x);
+        if (0.0..y).contains(&r) {
+            return r;
+        }
+    }
+    x.rem_euclid(y)
+}
+
 impl FeedSystem {
     /// The right-hand side of Eq 29 with the excitation force `f`, N.
     #[inline]
@@ -496,6 +514,28 @@ mod tests {
                     "J[{i}][{k}] = {} vs {fd}",
                     j[i][k]
                 );
+            }
+        }
+    }
+
+    /// `rem_pitch` is `rem_euclid` bit for bit, near multiples of the pitch too.
+    #[test]
+    fn rem_pitch_is_rem_euclid() {
+        let y = 2.0 * std::f64::consts::PI / 13.0;
+        let mut x: f64 = -1.0;
+        for z in [0.0, -0.0, f64::MIN_POSITIVE, y, -y] {
+            assert_eq!(rem_pitch(z, y).to_bits(), z.rem_euclid(y).to_bits(), "{z}");
+        }
+        while x < 2000.0 {
+            for v in [x, x.next_up(), x.next_down(), (x / y).round() * y] {
+                assert_eq!(rem_pitch(v, y).to_bits(), v.rem_euclid(y).to_bits(), "{v}");
+            }
+            x += 0.000_123_7 * (1.0 + x.abs());
+        }
+        for k in 0..20_000 {
+            let v = f64::from(k) * y;
+            for w in [v, v.next_up(), v.next_down()] {
+                assert_eq!(rem_pitch(w, y).to_bits(), w.rem_euclid(y).to_bits(), "{w}");
             }
         }
     }

@@ -61,6 +61,17 @@ const MAX_OMEGA_H: f64 = 0.4;
 /// (healthy and with the default defect), a 5 µm defect forced at 45 Hz and a triangle at
 /// 30 rad/s forced at 300 Hz, and checked on two operating points not used to choose them.
 const MAX_LAMBDA_H: f64 = 1.5;
+/// Largest |λ|·h of the first step after a breakpoint, for the fastest mode λ of the new
+/// linear part. A breakpoint starts a new smooth piece (a ball meets a defect's edge, or
+/// leaves it): the step that the last piece's error control chose may be far longer than
+/// the transient the edge sets off, and the three stage times of a long step can miss it
+/// while both error indicators stay below 1. Measured on a rectangle at 50 rad/s (30 N at
+/// 200 Hz, 0.5 s): without this bound the error jumped from 2.3e-6 to 1.2e-5 between rtol
+/// 1.1e-5 and 1.2e-5 — one 290 µs step right after an edge, accepted at 0.99 of the
+/// tolerance; with it the error grows smoothly with rtol (1.2, 3.2, 4.3, 5.8, 9.9 ×1e-6 at
+/// rtol 0.7, 1.1, 1.2, 1.5, 2 ×1e-5), and the controller regrows the step within a few
+/// steps where the new piece is smooth.
+const POST_BREAKPOINT_LAMBDA_H: f64 = 1.0;
 /// The remainder's contribution over a step, as a fraction of the tolerance, below which
 /// the two bounds above are lifted (a linear system, whose remainder is round-off).
 const REMAINDER_NEGLIGIBLE: f64 = 1e-3;
@@ -100,6 +111,22 @@ fn phi123(z: C64) -> (C64, C64, C64, C64) {
     }
 }
 
+/// φ₁(z), φ₂(z), φ₃(z) as [`phi123`], given e^z (computed as the square of e^{z/2} by
+/// [`Coef::new`], which needs both: one complex exponential per mode and step size, not
+/// two).
+#[inline]
+fn phi123_given_exp(z: C64, e: C64) -> (C64, C64, C64, C64) {
+    if z.norm_sqr() < 0.25 {
+        phi123(z)
+    } else {
+        let one = C64::new(1.0, 0.0);
+        let p1 = (e - one) / z;
+        let p2 = (p1 - one) / z;
+        let p3 = (p2 - C64::new(0.5, 0.0)) / z;
+        (e, p1, p2, p3)
+    }
+}
+
 #[cfg(test)]
 pub(super) fn phi123_for_tests(z: C64) -> (C64, C64, C64, C64) {
     phi123(z)
@@ -126,7 +153,7 @@ impl Coef {
     fn new(lambda: C64, h: f64) -> Self {
         let z = lambda * h;
         let (eh, p1h, _, _) = phi123(z * 0.5);
-        let (e, p1, p2, p3) = phi123(z);
+        let (e, p1, p2, p3) = phi123_given_exp(z, eh * eh);
         Coef {
             b0: p1 * h,
             e_half: eh,
@@ -157,12 +184,11 @@ impl<const N: usize> StepCoef<N> {
         }
         let (s, c) = (0.5 * lin.omega * h).sin_cos();
         let rot_half = C64::new(c, s);
-        let (s, c) = (lin.omega * h).sin_cos();
         StepCoef {
             h,
             mode,
             rot_half,
-            rot_full: C64::new(c, s),
+            rot_full: rot_half * rot_half,
         }
     }
 }
@@ -189,6 +215,8 @@ struct Linear<const N: usize> {
     e_sample: [C64; N],
     /// min |λ_k|.
     lambda_min: f64,
+    /// max |λ_k|.
+    lambda_max: f64,
     /// 1/λ_k.
     inv_lambda: [C64; N],
     /// e^{iω/fs}: the forcing's rotation over one sample interval.
@@ -214,6 +242,7 @@ impl<const N: usize> Linear<N> {
         let (omega, phase) = harmonic.map_or((0.0, 0.0), |h| (h.omega_rad_s, h.phase_rad));
         let mut e_sample = [zero; N];
         let mut lambda_min = f64::INFINITY;
+        let mut lambda_max = 0.0f64;
         let mut inv_lambda = [zero; N];
         for k in 0..basis.m {
             let lam = basis.lambda[k];
@@ -229,6 +258,7 @@ impl<const N: usize> Linear<N> {
             }
             e_sample[k] = (lam / rate_hz).exp();
             lambda_min = lambda_min.min(lam.norm());
+            lambda_max = lambda_max.max(lam.norm());
             inv_lambda[k] = lam.inv();
         }
         if !alpha
@@ -270,6 +300,7 @@ impl<const N: usize> Linear<N> {
             phase,
             e_sample,
             lambda_min,
+            lambda_max,
             inv_lambda,
             rot_sample: C64::new((omega / rate_hz).cos(), (omega / rate_hz).sin()),
         })
@@ -659,6 +690,11 @@ where
             }
             lin = linearise(t, next_bp, Some(&lin.basis), &mut stats)?;
             relin_at = t + relinearize_s;
+            if at_bp && matches!(stepping, Stepping::Adaptive { .. }) {
+                // A new smooth piece: the error estimate of the last one says nothing
+                // about it (POST_BREAKPOINT_LAMBDA_H).
+                h = h.min(ladder(POST_BREAKPOINT_LAMBDA_H / lin.lambda_max).1);
+            }
             to_modal(&lin, t, &y, &mut u);
             rot_t = lin.rotor(t);
             cache.clear();
