@@ -1,6 +1,6 @@
 //! One simulated second of the paper's default case (half-sine defect L = 5, B = 3,
 //! H_d = 1 mm; ω_n = 16 rad/s; F0 = 50 N at 120 Hz), sampled at 10 kHz, from rest, by
-//! DOPRI5 at rtol 1e-6, by the exponential method at rtol 1e-5 (the tolerance at which its
+//! DOPRI5 at rtol 1e-6, by the exponential method at rtol 7e-6 (the tolerance at which its
 //! global error is no worse than DOPRI5's at 1e-6, `tests/model_numerics.rs`) and by the
 //! paper's RK4; the cost of one right-hand side and of one modal decomposition of the
 //! linear part.
@@ -37,10 +37,10 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(simulate_system(p, &sys, &s).unwrap()))
         });
         let e = one_second(Method::Etd4 {
-            rtol: 1e-5,
+            rtol: 7e-6,
             breakpoints: true,
         });
-        g.bench_function(format!("{name}/etd4_rtol1e-5"), |b| {
+        g.bench_function(format!("{name}/etd4_rtol7e-6"), |b| {
             b.iter(|| black_box(simulate_system(p, &sys, &e).unwrap()))
         });
     }
