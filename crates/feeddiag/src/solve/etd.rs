@@ -85,6 +85,23 @@ pub(super) enum Stepping {
     Fixed { step_s: f64 },
 }
 
+/// 1/(n + 3) for n = 1..13, the factors of φ₃'s series.
+const INV_N_PLUS_3: [f64; 13] = [
+    1.0 / 4.0,
+    1.0 / 5.0,
+    1.0 / 6.0,
+    1.0 / 7.0,
+    1.0 / 8.0,
+    1.0 / 9.0,
+    1.0 / 10.0,
+    1.0 / 11.0,
+    1.0 / 12.0,
+    1.0 / 13.0,
+    1.0 / 14.0,
+    1.0 / 15.0,
+    1.0 / 16.0,
+];
+
 /// e^z, φ₁(z), φ₂(z), φ₃(z) with φ_k(z) = Σ zⁿ/(n+k)!.
 #[inline]
 fn phi123(z: C64) -> (C64, C64, C64, C64) {
@@ -94,8 +111,8 @@ fn phi123(z: C64) -> (C64, C64, C64, C64) {
         // φ_{k-1} = 1/(k-1)! + z·φ_k.
         let mut term = C64::new(1.0 / 6.0, 0.0);
         let mut p3 = term;
-        for n in 1..14 {
-            term = term * z / (n as f64 + 3.0);
+        for inv in INV_N_PLUS_3 {
+            term = term * z * inv;
             p3 += term;
         }
         let p2 = C64::new(0.5, 0.0) + z * p3;
@@ -120,9 +137,10 @@ fn phi123_given_exp(z: C64, e: C64) -> (C64, C64, C64, C64) {
         phi123(z)
     } else {
         let one = C64::new(1.0, 0.0);
-        let p1 = (e - one) / z;
-        let p2 = (p1 - one) / z;
-        let p3 = (p2 - C64::new(0.5, 0.0)) / z;
+        let iz = z.inv();
+        let p1 = (e - one) * iz;
+        let p2 = (p1 - one) * iz;
+        let p3 = (p2 - C64::new(0.5, 0.0)) * iz;
         (e, p1, p2, p3)
     }
 }
@@ -630,7 +648,7 @@ where
         }
         if accept_err > 1.0 {
             stats.rejected_steps += 1;
-            let fac = (SAFETY * accept_err.cbrt().recip()).clamp(FAC_MIN, 1.0);
+            let fac = (SAFETY * inv_cbrt(accept_err)).clamp(FAC_MIN, 1.0);
             h = match stepping {
                 Stepping::Adaptive { .. } => ladder(step * fac).1,
                 Stepping::Fixed { .. } => step * fac,
@@ -665,7 +683,7 @@ where
         }
         // Next step size.
         if let Stepping::Adaptive { .. } = stepping {
-            let fac = (SAFETY * accept_err.max(1e-10).cbrt().recip()).clamp(1.0, FAC_MAX);
+            let fac = (SAFETY * inv_cbrt(accept_err.max(1e-10))).clamp(1.0, FAC_MAX);
             let new = if !last_rejected && fac >= KEEP_BELOW {
                 ladder((step * fac).min(h_next_max)).1
             } else {
@@ -705,6 +723,12 @@ where
             };
         }
     }
+}
+
+/// err^{-1/3} by exp2 and log2: under half the instructions of `cbrt` and a division.
+#[inline]
+fn inv_cbrt(err: f64) -> f64 {
+    (err.log2() * (-1.0 / 3.0)).exp2()
 }
 
 /// Hand `sink` the samples in (t, t_new] from the step's continuous extension.

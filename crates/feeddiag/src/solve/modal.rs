@@ -166,8 +166,9 @@ impl<const N: usize> ModalBasis<N> {
     }
 
     /// The basis of `a`, a small change of the matrix this basis decomposes (a stiffness
-    /// that drifted, a ball that lost its load): each mode is refined by two steps of
-    /// shifted inverse iteration from its old eigenpair, and V⁻¹ is rebuilt — about 1 µs
+    /// that drifted, a ball that lost its load): each mode is refined by up to three steps
+    /// of shifted inverse iteration from its old eigenpair (to a relative residual of
+    /// 1e-6), and V⁻¹ is rebuilt — about 1 µs
     /// for 6×6, against ~15 µs for [`ModalBasis::new`], which this falls back to when the
     /// refinement does not converge.
     ///
@@ -219,21 +220,26 @@ impl<const N: usize> ModalBasis<N> {
                 }
                 mu = num / den;
                 if real {
+                    // a is real: a·Re(x) = Re(a·x).
                     mu = C64::new(mu.re, 0.0);
-                    for v in &mut x {
+                    for (v, av) in x.iter_mut().zip(ax.iter_mut()) {
                         *v = C64::new(v.re, 0.0);
+                        *av = C64::new(av.re, 0.0);
                     }
                 }
                 let mut res = 0.0f64;
                 for i in 0..N {
-                    let mut axi = zero;
-                    for j in 0..N {
-                        axi += x[j] * a[i][j];
-                    }
-                    res = res.max((axi - mu * x[i]).norm_sqr());
+                    res = res.max((ax[i] - mu * x[i]).norm_sqr());
                 }
-                // x is max-normalised to 1.
-                if res <= 1e-18 * mu.norm_sqr() {
+                // x is max-normalised to 1: a relative residual of 1e-6. The exponential
+                // integrator propagates exactly the matrix the basis stands for and carries
+                // its difference from `a` in the remainder, so the residual only has to be
+                // small beside the changes the remainder carries anyway (K_s(t) drifts by
+                // 2e-3 between re-linearisations): at 1e-9 (as before issue 16's fourth
+                // solver pass) the second iteration cost 4 % of a healthy ETD4 run and
+                // changed its global error by under 2 % (`cargo test --release --test
+                // model_numerics -- --nocapture`).
+                if res <= 1e-12 * mu.norm_sqr() {
                     converged = true;
                     break;
                 }
