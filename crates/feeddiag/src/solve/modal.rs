@@ -180,20 +180,27 @@ impl<const N: usize> ModalBasis<N> {
         }
         let zero = C64::new(0.0, 0.0);
         let mut out = self.clone();
+        let second_order = is_second_order(a);
         for k in 0..self.m {
             let real = self.weight[k] == 1.0;
             let mut mu = self.lambda[k];
             let mut x = self.right[k];
             let mut converged = false;
             for _ in 0..3 {
-                let mut s = [[zero; N]; N];
-                for i in 0..N {
-                    for j in 0..N {
-                        s[i][j] = C64::new(a[i][j], 0.0);
+                let shift = mu * (1.0 + 1e-13);
+                let solved = if second_order {
+                    solve_second_order(a, shift, &x)
+                } else {
+                    let mut s = [[zero; N]; N];
+                    for i in 0..N {
+                        for j in 0..N {
+                            s[i][j] = C64::new(a[i][j], 0.0);
+                        }
+                        s[i][i] -= shift;
                     }
-                    s[i][i] -= mu * (1.0 + 1e-13);
-                }
-                let Some(nx) = solve(s, x) else {
+                    solve(s, x)
+                };
+                let Some(nx) = solved else {
                     return Self::new(a);
                 };
                 let n2 = nx.iter().fold(0.0f64, |m, v| m.max(v.norm_sqr()));
@@ -364,6 +371,78 @@ impl<const N: usize> Lu<N> {
     }
 }
 
+/// Whether `a` is the first-order form of a second-order system, y = [q, q̇] with
+/// `a` = [[0, I], [A21, A22]] exactly (as the feed system's Jacobian of Eq 29 is).
+fn is_second_order<const N: usize>(a: &[[f64; N]; N]) -> bool {
+    let n = N / 2;
+    N % 2 == 0
+        && n > 0
+        && (0..n).all(|i| (0..N).all(|j| a[i][j] == if j == i + n { 1.0 } else { 0.0 }))
+}
+
+/// Solve (a − μI)·z = b for a second-order `a` ([`is_second_order`]) through its n×n
+/// Schur complement, n = N/2: with z = [x, v] and b = [b1, b2], v = b1 + μx and
+/// (A21 + μ·A22 − μ²I)·x = b2 − (A22 − μI)·b1 — no division by μ, and an n×n
+/// elimination instead of an N×N one (an eighth of the work for 6×6). `None` if singular.
+fn solve_second_order<const N: usize>(
+    a: &[[f64; N]; N],
+    mu: C64,
+    b: &[C64; N],
+) -> Option<[C64; N]> {
+    let n = N / 2;
+    let zero = C64::new(0.0, 0.0);
+    // The n×n system in the leading block of N×N arrays.
+    let mut s = [[zero; N]; N];
+    let mut r = [zero; N];
+    for i in 0..n {
+        let mut acc = b[n + i];
+        for j in 0..n {
+            let a21 = a[n + i][j];
+            let a22 = a[n + i][n + j];
+            s[i][j] = C64::new(a21, 0.0) + mu * a22;
+            acc -= b[j] * a22;
+        }
+        s[i][i] -= mu * mu;
+        acc += mu * b[i];
+        r[i] = acc;
+    }
+    // Gaussian elimination with partial pivoting on the leading n×n block.
+    for c in 0..n {
+        let p = (c..n).max_by(|&i, &j| s[i][c].norm_sqr().total_cmp(&s[j][c].norm_sqr()))?;
+        if s[p][c].norm_sqr() == 0.0 {
+            return None;
+        }
+        s.swap(c, p);
+        r.swap(c, p);
+        let inv = s[c][c].inv();
+        for i in c + 1..n {
+            let f = s[i][c] * inv;
+            for j in c + 1..n {
+                let v = s[c][j];
+                s[i][j] -= f * v;
+            }
+            let rc = r[c];
+            r[i] -= f * rc;
+        }
+    }
+    let mut z = [zero; N];
+    for i in (0..n).rev() {
+        let mut acc = r[i];
+        for j in i + 1..n {
+            acc -= s[i][j] * z[j];
+        }
+        z[i] = acc / s[i][i];
+    }
+    for i in 0..n {
+        z[n + i] = b[i] + mu * z[i];
+    }
+    if z.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+        Some(z)
+    } else {
+        None
+    }
+}
+
 /// Solve S·x = b; `None` if singular.
 fn solve<const N: usize>(s: [[C64; N]; N], b: [C64; N]) -> Option<[C64; N]> {
     Lu::new(s).map(|lu| lu.solve(&b))
@@ -468,6 +547,50 @@ mod tests {
                 "{back:?} vs {y:?}; m {} weights {:?}",
                 refined.m,
                 refined.weight
+            );
+        }
+    }
+
+    /// The second-order solve agrees with the general one, and the chain's matrices are
+    /// recognised as second order (the over-damped one is not).
+    #[test]
+    fn second_order_solve_matches_the_general_one() {
+        let (k1, k2, c, m1, m2) = (4.0e8, 2.0e8, 300.0, 0.4, 5.0);
+        let a = [
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [-(k1 + k2) / m1, k2 / m1, -c / m1, c / m1],
+            [k2 / m2, -k2 / m2, c / m2, -c / m2],
+        ];
+        assert!(is_second_order(&a));
+        let over = [
+            [0.0, 1.0, 0.0, 0.0],
+            [-1.0, -5.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [0.0, 0.0, -4.0, -1.0],
+        ];
+        assert!(!is_second_order(&over));
+        let mu = C64::new(-40.0, 3.1e4);
+        let b = [
+            C64::new(1.0, 0.5),
+            C64::new(-0.3, 2.0),
+            C64::new(0.7, -1.0),
+            C64::new(0.2, 0.1),
+        ];
+        let mut s = [[C64::new(0.0, 0.0); 4]; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                s[i][j] = C64::new(a[i][j], 0.0);
+            }
+            s[i][i] -= mu;
+        }
+        let general = solve(s, b).unwrap();
+        let reduced = solve_second_order(&a, mu, &b).unwrap();
+        for i in 0..4 {
+            let d = (general[i] - reduced[i]).norm();
+            assert!(
+                d <= 1e-10 * general[i].norm().max(1e-30),
+                "{i}: {general:?} {reduced:?}"
             );
         }
     }
