@@ -22,6 +22,9 @@
 //!   slowest mode (`MAX_OMEGA_H`, `MAX_LAMBDA_H`) unless the remainder is negligible: the
 //!   O(h³) estimate samples g at three times per step and misses harmonics of g that the
 //!   step does not resolve.
+//! - The first step after a breakpoint is at most 1/|λ_max| of the fastest mode
+//!   (`POST_BREAKPOINT_LAMBDA_H`): a new smooth piece, about which the last piece's error
+//!   control says nothing.
 //! - The step is kept when the controller asks for less than 25 % more.
 //! - Restarts at breakpoints as DOPRI5 does; the linear part is re-evaluated at each
 //!   breakpoint (it may depend on the smooth piece) and every `relinearize_s` of time (it

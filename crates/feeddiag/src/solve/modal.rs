@@ -375,7 +375,7 @@ impl<const N: usize> Lu<N> {
 /// `a` = [[0, I], [A21, A22]] exactly (as the feed system's Jacobian of Eq 29 is).
 fn is_second_order<const N: usize>(a: &[[f64; N]; N]) -> bool {
     let n = N / 2;
-    N % 2 == 0
+    N.is_multiple_of(2)
         && n > 0
         && (0..n).all(|i| (0..N).all(|j| a[i][j] == if j == i + n { 1.0 } else { 0.0 }))
 }
