@@ -382,7 +382,9 @@ impl FeedSystem {
 #[inline]
 fn rem_pitch(x: f64, y: f64) -> f64 {
     if x > 0.0 && x < 1e15 * y {
-        let q = (x / y).floor();
+        // ⌊x/y⌋ by truncation (x/y is positive and below 1e15): one conversion, not the
+        // software `floor` of a baseline x86-64 build.
+        let q = ((x / y) as i64) as f64;
         let r = (-q).mul_add(y, x);
         if (0.0..y).contains(&r) {
             return r;

@@ -34,10 +34,10 @@
 //! | healthy | ETD4 rtol 7e-6, issue 16 third pass | 2.3e-6 | 8 662 | 50 | 2 116 (66) | 13.6 M |
 //! | healthy | ETD4 rtol 7e-6, fourth pass | 2.3e-6 | 8 662 | 50 | 2 116 (66) | 12.5 M |
 //! | healthy | ETD4 fixed 0.5 ms | 3.3e-6 | 8 000 | 50 | 2 000 (0) | |
-//! | default defect | DOPRI5 rtol 1e-6 | 5.0e-6 | 118 120 | — | 17 797 (1 880) | 82.7 M; 75.7 M after the fourth pass |
+//! | default defect | DOPRI5 rtol 1e-6 | 5.0e-6 | 118 120 | — | 17 797 (1 880) | 82.7 M; fourth pass: 73.7 M, against 78.8 M for main's binary at 83d3529 |
 //! | default defect | ETD4 rtol 3e-6, before | 2.2e-6 | 34 080 | 84 | 6 981 (2 052) | 65.2 M |
 //! | default defect | ETD4 rtol 7e-6, third pass | 2.0e-6 | 22 065 | 84 | 4 710 (1 075) | 36.4 M |
-//! | default defect | ETD4 rtol 7e-6, fourth pass | 2.0e-6 | 22 215 | 84 | 4 770 (1 045) | 33.3 M |
+//! | default defect | ETD4 rtol 7e-6, fourth pass | 2.0e-6 | 22 215 | 84 | 4 770 (1 045) | 33.0 M |
 //! | default defect | ETD4 fixed 0.5 ms | 6.4e-2 | 8 080 | 84 | 2 020 (0) | |
 //!
 //! What changed from "before" (`etd.rs`): the adaptive step is bounded by 0.4/ω of the
@@ -62,8 +62,8 @@
 //! complement of a second-order linear part and stops at a relative residual of 1e-6;
 //! the controller's err^(−1/3) by exp2/log2, not `cbrt`; the per-mode coefficients with
 //! one complex exponential, not two; and the ball-pass phase of the feed system without a
-//! software `fmod` (bit for bit the same, so DOPRI5's output is byte-identical and 8 %
-//! cheaper with a defect). Tried there and dropped, by the same measurements: a PI step
+//! software `fmod` or `floor` (bit for bit the same, so DOPRI5's output is byte-identical
+//! and 6 % cheaper with a defect). Tried there and dropped, by the same measurements: a PI step
 //! controller (Gustafsson; β = 0.08 or 0.15, with or without a growth limit of 2) trades
 //! rejections for steps at the same number of right-hand sides (22 908 and 26 865 for the
 //! defect, against 22 065) and does not move the error cliff; keeping the linear part
@@ -77,7 +77,7 @@
 //! purpose (an inner-race triangle, 3.4e-6 against DOPRI5's 3.1e-6).
 //!
 //! ETD4 needs 5–10 times fewer right-hand sides than DOPRI5 at a smaller global error,
-//! and 2.3–3.4 times fewer instructions: each of its stages also projects onto the modes
+//! and 2.2–3.4 times fewer instructions: each of its stages also projects onto the modes
 //! and back, and the defect case spends many steps of about 1 µs at each ball's loss and
 //! recovery of contact (the force's (δ − H)^1.5 kink, which no breakpoint announces).
 //! Fixed steps of 0.5 ms are accurate on the healthy case (order 4: 5.2e-5, 3.3e-6,
