@@ -30,7 +30,7 @@ use crate::machine::Derived;
 use crate::model::FeedSystem;
 use crate::record::Record;
 use crate::response::resonance::{classify, Context};
-use crate::response::{sweep, Direction, SweepPoint, SweepSpec, WindowRule};
+use crate::response::{sweep_with, Direction, LinearRule, SweepPoint, SweepSpec, WindowRule};
 use crate::simulate::simulate;
 
 /// How to build.
@@ -156,7 +156,12 @@ fn describe(grid: &Grid, index: usize) -> String {
 /// [`LibraryError::Point`] when the simulation or the features fail.
 pub fn build_point(grid: &Grid, plan: &Plan, index: usize) -> Result<EntryLine, LibraryError> {
     let record = point_record(grid, index).map_err(|e| point_failure(grid, index, e))?;
-    point_entry(grid, plan, index, record)
+    let mut ex = extractor(grid).map_err(|e| LibraryError::Point {
+        index,
+        what: describe(grid, index),
+        message: e.to_string(),
+    })?;
+    point_entry(grid, plan, index, record, &mut ex)
 }
 
 /// Why a point's simulation failed: its message, or an internal error.
@@ -195,12 +200,15 @@ fn point_record(grid: &Grid, index: usize) -> Result<Record, PointFailure> {
 }
 
 /// The entry of point `index` from its noise-free `record` (noise added here, seeded by
-/// the point).
+/// the point), its features by `ex` (an extractor of the grid's configuration; it keeps
+/// no state from one record to the next that its output depends on, so one is reused
+/// for many points).
 fn point_entry(
     grid: &Grid,
     plan: &Plan,
     index: usize,
     mut record: Record,
+    ex: &mut FeatureExtractor,
 ) -> Result<EntryLine, LibraryError> {
     let fail = |message: String| LibraryError::Point {
         index,
@@ -217,7 +225,6 @@ fn point_entry(
         crate::noise::add_noise(&mut record.samples, n.snr_db, seed);
         seed
     });
-    let mut ex = extractor(grid).map_err(|e| fail(e.to_string()))?;
     let v = ex.extract(&record).map_err(|e| fail(e.to_string()))?;
     let values = v.values();
     Ok(EntryLine {
@@ -292,7 +299,7 @@ pub fn healthy_curves(
                 spec.from_hz,
                 sweep_force(grid),
             );
-            sweep(&problem, &spec, Direction::Up, &|| ())
+            sweep_with(&problem, &spec, Direction::Up, linear_rule(grid), &|| ())
                 .map(Some)
                 .map_err(|e| sweep_failure(grid, k, e.to_string()))
         })
@@ -305,6 +312,12 @@ const HEALTHY: DefectNode = DefectNode {
     length_mm: 0.0,
     width_mm: 0.0,
 };
+
+/// The grid's rule for the sweep points formed in closed form (`resonances.linear_below`).
+pub fn linear_rule(grid: &Grid) -> Option<LinearRule> {
+    let below = grid.spec.resonances.as_ref()?.linear_below?;
+    Some(LinearRule { below })
+}
 
 fn sweep_force(grid: &Grid) -> f64 {
     grid.spec.resonances.as_ref().map_or(0.0, |r| r.force_n)
@@ -351,7 +364,8 @@ fn resonances_of(
     let (points, reference) = if problem.defects.is_empty() {
         (healthy, None)
     } else {
-        own = sweep(&problem, &spec, Direction::Up, &|| ()).map_err(|e| fail(e.to_string()))?;
+        own = sweep_with(&problem, &spec, Direction::Up, linear_rule(grid), &|| ())
+            .map_err(|e| fail(e.to_string()))?;
         (own.as_slice(), Some(healthy))
     };
     let derived = Derived::new(&problem.machine).map_err(|e| fail(e.to_string()))?;
@@ -418,6 +432,36 @@ struct Shared {
     sweeps: HashMap<usize, OnceLock<Result<Vec<ResonanceSummary>, String>>>,
     /// (first cell of a group, point within the cell) → its noise-free record.
     records: HashMap<(usize, usize), OnceLock<Result<Record, PointFailure>>>,
+    /// Feature extractors of the grid's configuration not in use: building one costs
+    /// more than extracting a record's features with it (its plans), so a build makes
+    /// one per worker, not one per point.
+    extractors: Mutex<Vec<FeatureExtractor>>,
+}
+
+impl Shared {
+    /// The entry of point `i` from its noise-free `record`, with an extractor of the pool.
+    fn entry(
+        &self,
+        grid: &Grid,
+        plan: &Plan,
+        i: usize,
+        record: Record,
+    ) -> Result<EntryLine, LibraryError> {
+        let pooled = self.extractors.lock().ok().and_then(|mut v| v.pop());
+        let mut ex = match pooled {
+            Some(ex) => ex,
+            None => extractor(grid).map_err(|e| LibraryError::Point {
+                index: i,
+                what: describe(grid, i),
+                message: e.to_string(),
+            })?,
+        };
+        let entry = point_entry(grid, plan, i, record, &mut ex);
+        if let Ok(mut v) = self.extractors.lock() {
+            v.push(ex);
+        }
+        entry
+    }
 }
 
 impl Shared {
@@ -487,9 +531,13 @@ fn build_cell_shared(
                                 .get_or_init(|| point_record(grid, k * per + j))
                                 .clone()
                                 .map_err(|e| point_failure(grid, i, e))?;
-                            point_entry(grid, plan, i, record)
+                            shared.entry(grid, plan, i, record)
                         }
-                        None => build_point(grid, plan, i),
+                        None => {
+                            let record =
+                                point_record(grid, i).map_err(|e| point_failure(grid, i, e))?;
+                            shared.entry(grid, plan, i, record)
+                        }
                     }
                 })
                 .collect::<Result<Vec<_>, _>>()

@@ -416,6 +416,11 @@ pub struct ResonanceSpec {
     /// Windows per frequency before a point is reported unsettled. Default 8.
     #[serde(default = "default_max_windows")]
     pub max_windows: usize,
+    /// Points whose linearised amplification |Q3(f)|/|Q3(0)| is below this factor are
+    /// formed in closed form, not simulated ([`crate::response::LinearRule`]). Default
+    /// none: every point simulated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linear_below: Option<f64>,
 }
 
 fn default_force() -> f64 {
@@ -758,6 +763,14 @@ impl Grid {
                 r.settle_tol > 0.0 && r.settle_tol < 1.0,
                 "a fraction in (0, 1)",
             )?;
+            if let Some(a) = r.linear_below {
+                check(
+                    "resonances.linear_below",
+                    a,
+                    a.is_finite() && a > 1.0 && a <= 1e6,
+                    "an amplification factor > 1",
+                )?;
+            }
             if r.max_windows < 2 {
                 return Err(LibraryError::grid(
                     "resonances.max_windows",

@@ -3,10 +3,13 @@
 //! modal data.
 
 pub mod backbone;
+pub mod linear;
 pub mod resonance;
 pub mod study;
 pub mod sweep;
 
 pub use resonance::{BranchDifference, Resonance, ResonanceKind};
 pub use study::{study, Directions, Study};
-pub use sweep::{sweep, Direction, SettleReason, SweepPoint, SweepSpec, WindowRule};
+pub use sweep::{
+    sweep, sweep_with, Direction, LinearRule, SettleReason, SweepPoint, SweepSpec, WindowRule,
+};

@@ -73,6 +73,22 @@ pub enum SettleReason {
     DriftLimited,
     /// Neither within the allowed windows: not settled.
     MaxWindows,
+    /// Not simulated: formed in closed form from the linearised system
+    /// ([`super::linear`]), far from its natural frequencies ([`LinearRule`]).
+    Linear,
+}
+
+/// Which points of a sweep are formed in closed form from the linearised system
+/// ([`super::linear::Linearised`]) instead of simulated: those whose linear amplification
+/// |Q3(f)|/|Q3(0)| (nut at X0) is below `below`. Far from resonance the response is
+/// nearly linear and such a point costs nothing; near it (where the contacts are
+/// strongly nonlinear, and jumps and fault-induced resonances arise) every point is
+/// simulated and continued from its predecessor as before, the first simulated point
+/// after closed-form ones from their steady state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LinearRule {
+    /// Amplification below which a point is formed in closed form (> 1).
+    pub below: f64,
 }
 
 /// Settings of a sweep.
@@ -249,7 +265,34 @@ pub fn sweep(
     direction: Direction,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepPoint>, SweepError> {
+    sweep_with(problem, spec, direction, None, progress)
+}
+
+/// [`sweep`] with the points that `linear` selects formed in closed form (every point
+/// simulated, exactly as [`sweep`], when `None`). A closed-form point is the steady
+/// linear response over the window the simulation would measure when it settles at
+/// the least number of windows (the third, after the modal settling time), and time
+/// runs on by as much.
+///
+/// # Errors
+/// As [`sweep`]; [`SweepError::OutOfRange`] for a rule's bound not above 1.
+pub fn sweep_with(
+    problem: &Problem,
+    spec: &SweepSpec,
+    direction: Direction,
+    linear: Option<LinearRule>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<SweepPoint>, SweepError> {
     let freqs = spec.frequencies(direction)?;
+    if let Some(r) = linear {
+        if !(r.below.is_finite() && r.below > 1.0) {
+            return Err(SweepError::OutOfRange {
+                field: "linear amplification bound",
+                value: r.below,
+                expected: "a factor > 1",
+            });
+        }
+    }
     if !(spec.sample_rate_hz.is_finite() && spec.sample_rate_hz >= 100.0) {
         return Err(SweepError::OutOfRange {
             field: "sample rate (Hz)",
@@ -277,14 +320,32 @@ pub fn sweep(
     let mut t_point = 0.0f64;
     let mut phase = problem.operating.excitation_phase_rad;
     let mut w_prev: Option<f64> = None;
+    let lin = match linear {
+        Some(r) => Some((super::linear::Linearised::new(&problem.machine)?, r)),
+        None => None,
+    };
+    let x0 = problem.machine.screw.nut_start_m;
+    let closed: Vec<bool> = freqs
+        .iter()
+        .map(|&f| {
+            lin.as_ref()
+                .is_some_and(|(l, r)| l.amplification(x0, f).is_some_and(|a| a < r.below))
+        })
+        .collect();
     // A warm-up point at the first frequency, from rest, is run and discarded: every
-    // reported point then continues from a settled state at the same nut positions.
+    // reported point then continues from a settled state at the same nut positions. (Not
+    // when the first point is formed in closed form: the next simulated point then
+    // starts from the steady linear state.)
+    let warm = !closed.first().copied().unwrap_or(false);
     let schedule = freqs
         .first()
         .copied()
+        .filter(|_| warm)
         .into_iter()
         .chain(freqs.iter().copied());
     for (i, f) in schedule.enumerate() {
+        let warming = warm && i == 0;
+        let k = if warm { i.saturating_sub(1) } else { i };
         let w_exc = 2.0 * std::f64::consts::PI * f;
         if let Some(wp) = w_prev {
             phase = (phase + (wp - w_exc) * t_point).rem_euclid(2.0 * std::f64::consts::PI);
@@ -297,8 +358,16 @@ pub fn sweep(
         let sys = FeedSystem::new(&p)?;
         let (w, _) = spec.window_at(f, bpfo);
         let n = (w * spec.sample_rate_hz).round().max(2.0) as usize;
+        if let (false, true, Some((l, _))) = (warming, closed[k], lin.as_ref()) {
+            let (pt, y, t_end) = linear_point(l, &p, &sys, spec, settle_s, w, n, direction)?;
+            state = y;
+            t_point = t_end;
+            points.push(pt);
+            progress();
+            continue;
+        }
         // The first point starts from rest and gets twice the windows.
-        let max_windows = if i == 0 {
+        let max_windows = if warming {
             2 * spec.max_windows
         } else {
             spec.max_windows
@@ -406,7 +475,7 @@ pub fn sweep(
         }
         state = y;
         t_point = t0;
-        if i == 0 {
+        if warming {
             continue;
         }
         if let Some(pt) = point {
@@ -415,6 +484,76 @@ pub fn sweep(
         progress();
     }
     Ok(points)
+}
+
+/// The closed-form point of `p` (its excitation, phase and nut start as the sweep set
+/// them): the steady linear response sampled over the window a simulated point measures
+/// when it settles at the least number of windows (after `settle_s − w` of settling,
+/// the third window of `n` samples), with the state and time at its last sample.
+#[allow(clippy::too_many_arguments)]
+fn linear_point(
+    l: &super::linear::Linearised,
+    p: &Problem,
+    sys: &FeedSystem,
+    spec: &SweepSpec,
+    settle_s: f64,
+    w: f64,
+    n: usize,
+    direction: Direction,
+) -> Result<(SweepPoint, [f64; 6], f64), SweepError> {
+    const WINDOWS: usize = 3;
+    let fs = spec.sample_rate_hz;
+    let f = p.operating.excitation_hz;
+    let t_point = p.operating.nut_start_time_s;
+    let pre = (settle_s - w).max(0.0);
+    let t_win = if pre > 0.0 {
+        t_point + (pre * fs).round().max(1.0) / fs
+    } else {
+        t_point
+    };
+    let sampling = Sampling {
+        start_s: t_win + ((WINDOWS - 1) * n) as f64 / fs,
+        rate_hz: fs,
+        count: n,
+    };
+    let t_end = sampling.end_s();
+    p.check_travel(t_end)?;
+    let omega = 2.0 * std::f64::consts::PI * f;
+    let (f0, phase) = (p.operating.force_n, p.operating.excitation_phase_rad);
+    let fail = || SweepError::Solve {
+        frequency_hz: f,
+        source: SolveError::NonFinite {
+            time_s: t_end,
+            stats: Default::default(),
+        },
+    };
+    let x = l
+        .nut_response(omega, f0, phase, (0..n).map(|k| sampling.time(k)), |t| {
+            sys.nut_position(t)
+        })
+        .ok_or_else(fail)?;
+    let feat = TimeFeatures::compute(&x).map_err(|_| fail())?;
+    let y = l
+        .state(sys.nut_position(t_end), omega, f0, phase, t_end)
+        .ok_or_else(fail)?;
+    Ok((
+        SweepPoint {
+            frequency_hz: f,
+            direction,
+            rms_m: feat.rms,
+            ptp_m: feat.ptp,
+            features: feat,
+            windows: 0,
+            settled: true,
+            settle_reason: SettleReason::Linear,
+            last_change: 0.0,
+            window_s: w,
+            nut_span_m: [sys.nut_position(sampling.start_s), sys.nut_position(t_end)],
+            rhs_evaluations: 0,
+        },
+        y,
+        t_end,
+    ))
 }
 
 /// T = ln(1/tol) / min_i ζ_i·ω_i: the time the slowest linearised mode (at X0) needs to
