@@ -5,7 +5,8 @@
 //! measurement noise, and every feature (kurtogram band, envelope metrics of BPFO, BPFI,
 //! BSF, 2×BSF and FTF, 3 harmonics). The resonance sweep of a cell (60–600 Hz by 20 Hz,
 //! typed against the healthy curve of its speed, swept once per speed) is measured
-//! separately. Both run on one thread. Criterion reports throughput in
+//! separately, every point simulated and (as the shipped grid) with the points under 3×
+//! the static linear response formed in closed form. Both run on one thread. Criterion reports throughput in
 //! elements = grid points (or cell sweeps) per second.
 
 use std::hint::black_box;
@@ -78,6 +79,25 @@ fn bench(c: &mut Criterion) {
     let reference = healthy[0].as_deref();
     group.bench_function("cell_sweep_rectangle_60_600_by_20", |b| {
         b.iter(|| black_box(cell_resonances(&grid, black_box(1), reference).is_ok()))
+    });
+    // The shipped grid's sweep: points under 3x the static linear response formed in
+    // closed form (`resonances.linear_below = 3`), the rest simulated; its own healthy
+    // curve, built the same way.
+    let Ok(spec_lin) = GridSpec::from_toml_str(
+        &GRID.replace("step_hz = 20", "step_hz = 20\nlinear_below = 3.0"),
+        "bench",
+    ) else {
+        return;
+    };
+    let Ok(grid_lin) = Grid::new(spec_lin, Machine::liu2023()) else {
+        return;
+    };
+    let Ok(healthy_lin) = healthy_curves(&grid_lin, &[0]) else {
+        return;
+    };
+    let reference_lin = healthy_lin[0].as_deref();
+    group.bench_function("cell_sweep_rectangle_60_600_by_20_linear_below_3", |b| {
+        b.iter(|| black_box(cell_resonances(&grid_lin, black_box(1), reference_lin).is_ok()))
     });
     group.finish();
 }

@@ -8,7 +8,9 @@
 //! linear amplification |Q3(f)|/|Q3(0)| of each frequency and the ratio of the two RMS.
 use feeddiag::defect::{Defect, Shape};
 use feeddiag::model::Problem;
-use feeddiag::response::{sweep, sweep_with, Direction, LinearRule, SweepSpec, WindowRule};
+use feeddiag::response::{
+    sweep, sweep_with, Direction, LinearRule, LinearScope, SweepSpec, WindowRule,
+};
 use feeddiag::solve::Method;
 use std::time::Instant;
 
@@ -58,7 +60,10 @@ fn linear_study() {
                 &p,
                 &spec,
                 Direction::Up,
-                Some(LinearRule { below: 1e6 }),
+                Some(LinearRule {
+                    below: 1e6,
+                    scope: LinearScope::Everywhere,
+                }),
                 &|| (),
             )
             .unwrap();

@@ -291,3 +291,122 @@ fn every_length_adds_response() {
         assert!(p > 1.2 * healthy, "L = {l}: {p} vs {healthy}");
     }
 }
+
+/// The closed-form linear points (`response::linear`, `sweep_with` with every point
+/// formed in closed form) against the simulation (DOPRI5, rtol 1e-6) of the same sweep:
+/// at F0 = 1 N the model is linear, so the two agree across the first mode, peak
+/// included; at the library's 50 N far from the mode too (within 1 %: measured
+/// 0.1–0.5 % at 100–140 Hz). The simulation is the independent figure; the linear
+/// response's peak also lies at the linearised first natural frequency (eigenvalues of
+/// the state-space matrix, `Derived::modal`).
+#[test]
+fn closed_form_linear_points_agree_with_the_simulation() {
+    use feeddiag::response::linear::Linearised;
+    use feeddiag::response::{sweep, sweep_with, LinearRule, LinearScope};
+    let every = Some(LinearRule {
+        below: 1e6,
+        scope: LinearScope::Everywhere,
+    });
+    for (f0, from, to, step, tol) in [
+        (1.0, 446.0, 470.0, 6.0, 0.03),
+        (50.0, 100.0, 140.0, 20.0, 0.01),
+    ] {
+        let p = forced(f0);
+        let s = spec(from, to, step);
+        let sim = sweep(&p, &s, Direction::Up, &|| ()).unwrap();
+        let lin = sweep_with(&p, &s, Direction::Up, every, &|| ()).unwrap();
+        assert_eq!(sim.len(), lin.len());
+        for (a, b) in sim.iter().zip(&lin) {
+            assert_eq!(b.settle_reason, feeddiag::response::SettleReason::Linear);
+            assert_eq!(b.rhs_evaluations, 0);
+            let r = b.rms_m / a.rms_m;
+            assert!(
+                (r - 1.0).abs() < tol,
+                "F0 {f0} N at {} Hz: closed form {:.4e} m, simulated {:.4e} m",
+                a.frequency_hz,
+                b.rms_m,
+                a.rms_m
+            );
+        }
+    }
+    let m = forced(1.0).machine;
+    let x0 = m.screw.nut_start_m;
+    let fn1 = Derived::new(&m)
+        .unwrap()
+        .modal(&m, x0)
+        .unwrap()
+        .natural_frequencies_hz[0];
+    let l = Linearised::new(&m).unwrap();
+    let best = (0..2000)
+        .map(|k| 300.0 + 0.1 * f64::from(k))
+        .max_by(|a, b| {
+            let amp = |f: f64| l.amplification(x0, f).unwrap();
+            amp(*a).total_cmp(&amp(*b))
+        })
+        .unwrap();
+    assert!(
+        (best - fn1).abs() < 0.01 * fn1,
+        "peak {best} Hz, mode {fn1} Hz"
+    );
+}
+
+/// With a rule over the whole band, the points under the amplification bound are formed
+/// in closed form and the rest simulated; with the tail rule only the points after the
+/// last one at or above the bound are, and the simulated ones are those of the sweep
+/// without a rule, bit for bit. The bound must exceed 1.
+#[test]
+fn linear_rule_splits_the_band() {
+    use feeddiag::response::linear::Linearised;
+    use feeddiag::response::{sweep, sweep_with, LinearRule, LinearScope, SettleReason};
+    let p = forced(50.0);
+    let l = Linearised::new(&p.machine).unwrap();
+    let x0 = p.machine.screw.nut_start_m;
+    let amp = |f: f64| l.amplification(x0, f).unwrap();
+    let rule = |scope| Some(LinearRule { below: 3.0, scope });
+    let s = spec(340.0, 420.0, 20.0);
+    let pts = sweep_with(&p, &s, Direction::Up, rule(LinearScope::Everywhere), &|| ()).unwrap();
+    assert_eq!(pts.len(), 5);
+    let mut both = [false, false];
+    for q in &pts {
+        let closed = amp(q.frequency_hz) < 3.0;
+        both[usize::from(closed)] = true;
+        assert_eq!(
+            q.settle_reason == SettleReason::Linear,
+            closed,
+            "{} Hz",
+            q.frequency_hz
+        );
+        assert_eq!(q.rhs_evaluations == 0, closed, "{} Hz", q.frequency_hz);
+    }
+    assert_eq!(both, [true, true], "the band holds both kinds");
+
+    // 420 and 480 Hz above the bound, 540 and 600 Hz under it, after them.
+    let s = spec(420.0, 600.0, 60.0);
+    let full = sweep(&p, &s, Direction::Up, &|| ()).unwrap();
+    let tail = sweep_with(&p, &s, Direction::Up, rule(LinearScope::Tail), &|| ()).unwrap();
+    assert_eq!(full.len(), 4);
+    assert_eq!(tail.len(), 4);
+    for (a, b) in full.iter().zip(&tail) {
+        if amp(a.frequency_hz) >= 3.0 {
+            assert_eq!(a, b, "{} Hz simulated as without the rule", a.frequency_hz);
+        } else {
+            assert_eq!(
+                b.settle_reason,
+                SettleReason::Linear,
+                "{} Hz",
+                a.frequency_hz
+            );
+        }
+    }
+    assert_eq!(tail[1].settle_reason == SettleReason::Linear, false);
+    assert_eq!(tail[3].settle_reason, SettleReason::Linear);
+    // The same band down: its tail is the low end, here nothing (420 Hz is above).
+    let down = sweep_with(&p, &s, Direction::Down, rule(LinearScope::Tail), &|| ()).unwrap();
+    assert!(down.iter().all(|q| q.settle_reason != SettleReason::Linear));
+
+    let bad = LinearRule {
+        below: 1.0,
+        scope: LinearScope::Tail,
+    };
+    assert!(sweep_with(&p, &s, Direction::Up, Some(bad), &|| ()).is_err());
+}

@@ -313,10 +313,14 @@ const HEALTHY: DefectNode = DefectNode {
     width_mm: 0.0,
 };
 
-/// The grid's rule for the sweep points formed in closed form (`resonances.linear_below`).
+/// The grid's rule for the sweep points formed in closed form (`resonances.linear_below`
+/// and `linear_scope`).
 pub fn linear_rule(grid: &Grid) -> Option<LinearRule> {
-    let below = grid.spec.resonances.as_ref()?.linear_below?;
-    Some(LinearRule { below })
+    let r = grid.spec.resonances.as_ref()?;
+    Some(LinearRule {
+        below: r.linear_below?,
+        scope: r.linear_scope.unwrap_or_default(),
+    })
 }
 
 fn sweep_force(grid: &Grid) -> f64 {

@@ -417,10 +417,15 @@ pub struct ResonanceSpec {
     #[serde(default = "default_max_windows")]
     pub max_windows: usize,
     /// Points whose linearised amplification |Q3(f)|/|Q3(0)| is below this factor are
-    /// formed in closed form, not simulated ([`crate::response::LinearRule`]). Default
-    /// none: every point simulated.
+    /// formed in closed form, not simulated ([`crate::response::LinearRule`]), where
+    /// `linear_scope` says. Default none: every point simulated.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear_below: Option<f64>,
+    /// Where `linear_below` applies: `tail` (default; only after the last point at or
+    /// above it, so the simulated points are those of a sweep without it, bit for bit)
+    /// or `everywhere`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linear_scope: Option<crate::response::LinearScope>,
 }
 
 fn default_force() -> f64 {

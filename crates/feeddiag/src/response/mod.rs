@@ -11,5 +11,6 @@ pub mod sweep;
 pub use resonance::{BranchDifference, Resonance, ResonanceKind};
 pub use study::{study, Directions, Study};
 pub use sweep::{
-    sweep, sweep_with, Direction, LinearRule, SettleReason, SweepPoint, SweepSpec, WindowRule,
+    sweep, sweep_with, Direction, LinearRule, LinearScope, SettleReason, SweepPoint, SweepSpec,
+    WindowRule,
 };

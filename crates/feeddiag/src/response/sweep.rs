@@ -80,15 +80,32 @@ pub enum SettleReason {
 
 /// Which points of a sweep are formed in closed form from the linearised system
 /// ([`super::linear::Linearised`]) instead of simulated: those whose linear amplification
-/// |Q3(f)|/|Q3(0)| (nut at X0) is below `below`. Far from resonance the response is
-/// nearly linear and such a point costs nothing; near it (where the contacts are
-/// strongly nonlinear, and jumps and fault-induced resonances arise) every point is
-/// simulated and continued from its predecessor as before, the first simulated point
-/// after closed-form ones from their steady state.
+/// |Q3(f)|/|Q3(0)| (nut at X0) is below `below`, within `scope`. Far from resonance the
+/// response is nearly linear and such a point costs nothing; near it (where the contacts
+/// are strongly nonlinear, and jumps and fault-induced resonances arise) every point is
+/// simulated and continued from its predecessor as before.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LinearRule {
     /// Amplification below which a point is formed in closed form (> 1).
     pub below: f64,
+    /// Where in the sweep.
+    pub scope: LinearScope,
+}
+
+/// Where a [`LinearRule`] applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinearScope {
+    /// Only after the last point (in sweep order) at or above the bound: no simulated
+    /// point continues from a closed-form one, so every simulated point is the same
+    /// computation, bit for bit, as in the sweep without the rule.
+    #[default]
+    Tail,
+    /// Every point under the bound; the first simulated point after closed-form ones
+    /// continues from their steady linear state (and the time they stand for). The
+    /// simulated points then differ from the sweep without the rule: near resonance
+    /// the up-sweep's branch depends on that history.
+    Everywhere,
 }
 
 /// Settings of a sweep.
@@ -325,27 +342,31 @@ pub fn sweep_with(
         None => None,
     };
     let x0 = problem.machine.screw.nut_start_m;
-    let closed: Vec<bool> = freqs
+    let mut closed: Vec<bool> = freqs
         .iter()
         .map(|&f| {
             lin.as_ref()
                 .is_some_and(|(l, r)| l.amplification(x0, f).is_some_and(|a| a < r.below))
         })
         .collect();
+    if linear.is_some_and(|r| r.scope == LinearScope::Tail) {
+        if let Some(last) = closed.iter().rposition(|c| !c) {
+            closed[..=last].fill(false);
+        }
+    }
     // A warm-up point at the first frequency, from rest, is run and discarded: every
-    // reported point then continues from a settled state at the same nut positions. (Not
-    // when the first point is formed in closed form: the next simulated point then
-    // starts from the steady linear state.)
-    let warm = !closed.first().copied().unwrap_or(false);
+    // reported point then continues from a settled state at the same nut positions. It
+    // is simulated even when the points are formed in closed form: the time it takes
+    // sets the phase of the balls against the excitation at every later point, which a
+    // simulated point near resonance depends on.
     let schedule = freqs
         .first()
         .copied()
-        .filter(|_| warm)
         .into_iter()
         .chain(freqs.iter().copied());
     for (i, f) in schedule.enumerate() {
-        let warming = warm && i == 0;
-        let k = if warm { i.saturating_sub(1) } else { i };
+        let warming = i == 0;
+        let k = i.saturating_sub(1);
         let w_exc = 2.0 * std::f64::consts::PI * f;
         if let Some(wp) = w_prev {
             phase = (phase + (wp - w_exc) * t_point).rem_euclid(2.0 * std::f64::consts::PI);
