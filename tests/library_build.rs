@@ -293,6 +293,20 @@ fn grid_errors_name_the_field() {
             "operating.speeds_rad_s",
         ),
         (("shapes = [\"none\",", "shapes = [\"hexagon\","), "hexagon"),
+        (
+            (
+                "min_window_s = 0.05",
+                "min_window_s = 0.05\nlinear_below = 1.0",
+            ),
+            "resonances.linear_below",
+        ),
+        (
+            (
+                "min_window_s = 0.05",
+                "min_window_s = 0.05\nlinear_scope = \"some\"",
+            ),
+            "linear_scope",
+        ),
     ] {
         let (dir, grid) = setup(&TINY_GRID.replacen(change.0, change.1, 1));
         let out = dir.path().join("x.jsonl");
