@@ -398,7 +398,7 @@ fn linear_rule_splits_the_band() {
             );
         }
     }
-    assert_eq!(tail[1].settle_reason == SettleReason::Linear, false);
+    assert_ne!(tail[1].settle_reason, SettleReason::Linear);
     assert_eq!(tail[3].settle_reason, SettleReason::Linear);
     // The same band down: its tail is the low end, here nothing (420 Hz is above).
     let down = sweep_with(&p, &s, Direction::Down, rule(LinearScope::Tail), &|| ()).unwrap();
