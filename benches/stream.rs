@@ -29,7 +29,7 @@ use feeddiag::diagnose::stream::{StreamConfig, StreamingDiagnoser};
 use feeddiag::features::orders::{MeasureOptions, OrderPlan};
 use feeddiag::library::{DefectNode, DefectShape, Grid, SignatureLibrary};
 use feeddiag::machine::catalogue::lookup;
-use feeddiag::record::RecordMeta;
+use feeddiag::record::{Record, RecordMeta};
 use feeddiag::simulate::{simulate, Quantity};
 
 fn bench_stream(c: &mut Criterion) {
@@ -67,7 +67,10 @@ fn bench_stream(c: &mut Criterion) {
     g.finish();
 }
 
-fn bench_library(c: &mut Criterion) {
+/// The shipped displacement library and 10 s of the 4 mm × 0.05 mm rectangle at 16 rad/s,
+/// 120 Hz, 50 N, 20 dB noise. The nut reaches the end of the screw before 10 s: 5 s
+/// simulated, played twice (the seam at 5 s breaks the orders' phases).
+fn rectangle_stream() -> (SignatureLibrary, Record) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("signatures/liu2023");
     let library = SignatureLibrary::load(&dir.join("library.jsonl")).unwrap();
     let grid = Grid::load(&dir.join("grid.toml")).unwrap();
@@ -79,12 +82,16 @@ fn bench_library(c: &mut Criterion) {
     };
     let problem = grid.problem(&node, 16.0, 120.0, 50.0);
     let mut spec = grid.simulation_spec();
-    // The nut reaches the end of the screw before 10 s: 5 s simulated, played twice.
     spec.duration_s = 5.0;
     let traj = simulate(&problem, &spec).unwrap();
     let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
     rec.samples = rec.samples.repeat(2);
     feeddiag::noise::add_noise(&mut rec.samples, 20.0, 1);
+    (library, rec)
+}
+
+fn bench_library(c: &mut Criterion) {
+    let (library, rec) = rectangle_stream();
     let n = rec.samples.len();
     let op = OperatingPoint {
         speed_rad_s: 16.0,
@@ -178,22 +185,7 @@ fn bench_library_acceleration(c: &mut Criterion) {
 /// 5 s simulation is played again: its orders break, and it is refitted without each
 /// order and each pair of orders, 28 fits from one table of point terms).
 fn bench_library_window(c: &mut Criterion) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("signatures/liu2023");
-    let library = SignatureLibrary::load(&dir.join("library.jsonl")).unwrap();
-    let grid = Grid::load(&dir.join("grid.toml")).unwrap();
-    let node = DefectNode {
-        shape: DefectShape::Rectangle,
-        depth_mm: 0.05,
-        length_mm: 4.0,
-        width_mm: 3.0,
-    };
-    let problem = grid.problem(&node, 16.0, 120.0, 50.0);
-    let mut spec = grid.simulation_spec();
-    spec.duration_s = 5.0;
-    let traj = simulate(&problem, &spec).unwrap();
-    let mut rec = traj.record(&problem, Quantity::Displacement).unwrap();
-    rec.samples = rec.samples.repeat(2);
-    feeddiag::noise::add_noise(&mut rec.samples, 20.0, 1);
+    let (library, rec) = rectangle_stream();
     let fs = rec.meta.sample_rate_hz;
     let n = (fs as usize).min(rec.samples.len());
     let window = |start: usize| {
